@@ -1,0 +1,280 @@
+"""LTLf -> deterministic, complete, minimal DFA, through Spot.
+
+Spot gives the LTLf semantics (``spot.from_ltlf``, a Büchi translation at the cheapest
+optimisation level, then ``spot.to_finite``). Its result may be non-deterministic, incomplete and
+non-minimal, so we determinise (subset construction), complete (a rejecting sink) and minimise
+(Moore partition refinement) ourselves, then number states in breadth-first order from the initial
+state. Two equivalent formulas over the same propositions therefore get identical tables.
+
+A DFA reads *local* valuations: bit ``i`` is ``propositions[i]``, the formula's own propositions
+only (DESIGN.md section 5: a table's width depends on the propositions its formula mentions, never
+on the whole alphabet). :meth:`DFA.local_valuations` maps a domain's valuations onto them.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+from functools import lru_cache
+
+import numpy as np
+
+from .domains import Domain
+from .errors import LtlDatagenError
+from .formula import Formula, parse
+
+
+@dataclass(frozen=True, eq=False)
+class DFA:
+    """A complete DFA over the valuations of ``propositions``; state 0 is initial.
+
+    ``table[s, v]`` is the successor of state ``s`` on local valuation ``v``.
+    """
+
+    propositions: tuple[str, ...]
+    table: np.ndarray
+    accepting: np.ndarray
+    _dead: np.ndarray | None = field(default=None, repr=False)
+
+    def __post_init__(self) -> None:
+        table = np.ascontiguousarray(self.table, dtype=np.int32)
+        accepting = np.ascontiguousarray(self.accepting, dtype=bool)
+        if table.ndim != 2 or table.shape[1] != 1 << len(self.propositions):
+            raise LtlDatagenError(
+                f"DFA table has shape {table.shape}, expected (states, {1 << len(self.propositions)})"
+            )
+        if accepting.shape != (table.shape[0],):
+            raise LtlDatagenError("DFA accepting mask does not match the number of states")
+        if table.size and (table.min() < 0 or table.max() >= table.shape[0]):
+            raise LtlDatagenError("DFA table refers to a state that does not exist")
+        table.setflags(write=False)
+        accepting.setflags(write=False)
+        object.__setattr__(self, "table", table)
+        object.__setattr__(self, "accepting", accepting)
+        object.__setattr__(self, "_dead", _dead_states(table, accepting))
+
+    @property
+    def n_states(self) -> int:
+        return int(self.table.shape[0])
+
+    @property
+    def dead(self) -> np.ndarray:
+        """States from which no accepting state is reachable (entering one is a violation)."""
+        return self._dead  # type: ignore[return-value]
+
+    def __eq__(self, other: object) -> bool:
+        return (
+            isinstance(other, DFA)
+            and self.propositions == other.propositions
+            and np.array_equal(self.table, other.table)
+            and np.array_equal(self.accepting, other.accepting)
+        )
+
+    def __hash__(self) -> int:
+        return hash((self.propositions, self.table.tobytes(), self.accepting.tobytes()))
+
+    # ------------------------------------------------------------------ valuations
+    def gather_bits(self, alphabet: Sequence[str]) -> np.ndarray:
+        """For each local proposition, its bit position in valuations over ``alphabet``."""
+        missing = [p for p in self.propositions if p not in alphabet]
+        if missing:
+            raise LtlDatagenError(f"propositions {missing} are not in the alphabet {list(alphabet)}")
+        return np.array([list(alphabet).index(p) for p in self.propositions], dtype=np.int64)
+
+    def local_valuations(self, valuations: np.ndarray, alphabet: Sequence[str] | Domain) -> np.ndarray:
+        """Map valuations over ``alphabet`` (ints, any shape) to this DFA's local valuations."""
+        names = alphabet.propositions if isinstance(alphabet, Domain) else alphabet
+        bits = self.gather_bits(names)
+        v = np.asarray(valuations, dtype=np.int64)
+        out = np.zeros(v.shape, dtype=np.int64)
+        for i, b in enumerate(bits):
+            out |= ((v >> b) & 1) << i
+        return out
+
+    def encode(self, valuation: Iterable[str]) -> int:
+        """The local valuation (int) in which exactly the given propositions hold."""
+        true = set(valuation)
+        return sum(1 << i for i, p in enumerate(self.propositions) if p in true)
+
+    # ------------------------------------------------------------------ running
+    def run(self, local_trace: np.ndarray) -> np.ndarray:
+        """Final states after reading traces of local valuations, shape ``(..., T)`` -> ``(...)``."""
+        trace = np.asarray(local_trace, dtype=np.int64)
+        state = np.zeros(trace.shape[:-1], dtype=np.int64)
+        for t in range(trace.shape[-1]):
+            state = self.table[state, trace[..., t]]
+        return state
+
+    def accepts(self, trace: Sequence[Iterable[str]]) -> bool:
+        """Whether a non-empty trace of proposition sets is accepted."""
+        if len(trace) == 0:
+            raise ValueError("LTLf traces are non-empty")
+        state = 0
+        for valuation in trace:
+            state = int(self.table[state, self.encode(valuation)])
+        return bool(self.accepting[state])
+
+
+def _dead_states(table: np.ndarray, accepting: np.ndarray) -> np.ndarray:
+    live = accepting.copy()
+    while True:
+        grown = live | live[table].any(axis=1)
+        if np.array_equal(grown, live):
+            return ~live
+        live = grown
+
+
+def minimize(table: np.ndarray, accepting: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Minimal complete DFA of the part reachable from state 0, states in BFS order."""
+    table = np.asarray(table, dtype=np.int64)
+    # Keep only states reachable from 0.
+    reach = np.zeros(len(table), dtype=bool)
+    reach[0] = True
+    frontier = np.array([0])
+    while frontier.size:
+        nxt = np.unique(table[frontier])
+        nxt = nxt[~reach[nxt]]
+        reach[nxt] = True
+        frontier = nxt
+    # Moore refinement: split classes by (own class, classes of all successors) until stable.
+    classes = np.where(accepting, 1, 0).astype(np.int64)
+    classes[~reach] = -1
+    n_classes = -1
+    while True:
+        sig = np.concatenate([classes[:, None], classes[table]], axis=1)
+        _, classes = np.unique(sig, axis=0, return_inverse=True)
+        classes = classes.reshape(-1)
+        count = int(classes.max()) + 1
+        if count == n_classes:
+            break
+        n_classes = count
+    # Renumber classes breadth-first from the initial state's class.
+    order = {int(classes[0]): 0}
+    queue = deque([0])
+    rep = {0: 0}
+    while queue:
+        s = queue.popleft()
+        for c in classes[table[s]]:
+            c = int(c)
+            if c not in order:
+                order[c] = len(order)
+                rep[order[c]] = int(np.flatnonzero(classes == c)[0])
+                queue.append(rep[order[c]])
+    k = len(order)
+    new_table = np.empty((k, table.shape[1]), dtype=np.int32)
+    new_acc = np.empty(k, dtype=bool)
+    remap = np.full(int(classes.max()) + 1, -1, dtype=np.int64)
+    for c, i in order.items():
+        remap[c] = i
+    for i in range(k):
+        s = rep[i]
+        new_table[i] = remap[classes[table[s]]]
+        new_acc[i] = accepting[s]
+    return new_table, new_acc
+
+
+def _eval_bdd(cond, var_to_bit: dict[int, int], bits: np.ndarray, memo: dict) -> np.ndarray:
+    import buddy
+
+    key = cond.id()
+    hit = memo.get(key)
+    if hit is not None:
+        return hit
+    if cond == buddy.bddtrue:
+        out = np.ones(bits.shape[1], dtype=bool)
+    elif cond == buddy.bddfalse:
+        out = np.zeros(bits.shape[1], dtype=bool)
+    else:
+        var = buddy.bdd_var(cond)
+        hi = _eval_bdd(buddy.bdd_high(cond), var_to_bit, bits, memo)
+        lo = _eval_bdd(buddy.bdd_low(cond), var_to_bit, bits, memo)
+        out = np.where(bits[var_to_bit[var]], hi, lo)
+    memo[key] = out
+    return out
+
+
+def _spot_to_dfa(f_spot, propositions: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray]:
+    import spot
+
+    aut = spot.to_finite(spot.translate(spot.from_ltlf(f_spot), "buchi", "sbacc", "low"))
+    m = len(propositions)
+    width = 1 << m
+    n = aut.num_states()
+    if n == 0:
+        return np.zeros((1, width), dtype=np.int32), np.zeros(1, dtype=bool)
+    bits = ((np.arange(width)[None, :] >> np.arange(m)[:, None]) & 1).astype(bool)
+    var_to_bit = {}
+    for a in aut.ap():
+        name = a.ap_name()
+        if name not in propositions:
+            raise LtlDatagenError(f"automaton proposition {name!r} is not among {propositions}")
+        var_to_bit[aut.register_ap(a)] = propositions.index(name)
+    big = n >= 63
+    succ = np.zeros((n, width), dtype=object if big else np.uint64)
+    memo: dict = {}
+    for s in range(n):
+        for e in aut.out(s):
+            mask = _eval_bdd(e.cond, var_to_bit, bits, memo)
+            bit = (1 << e.dst) if big else np.uint64(1 << e.dst)
+            succ[s, mask] |= bit
+    acc_states = np.array([aut.state_is_accepting(s) for s in range(n)])
+    # Subset construction over the (usually already deterministic) NFA; the empty set is the sink.
+    init = aut.get_init_state_number()
+    start = (1 << init) if big else np.uint64(1 << init)
+    ids = {start: 0}
+    subsets = [start]
+    rows: list[np.ndarray] = []
+    i = 0
+    while i < len(subsets):
+        x = int(subsets[i])
+        members = [s for s in range(n) if (x >> s) & 1]
+        nxt = np.bitwise_or.reduce(succ[members], axis=0) if members else succ[0] * 0
+        row = np.empty(width, dtype=np.int32)
+        uniq, inv = np.unique(nxt, return_inverse=True)
+        for u_i, u in enumerate(uniq):
+            key = u if not big else int(u)
+            if key not in ids:
+                ids[key] = len(subsets)
+                subsets.append(key)
+            row[inv.reshape(-1) == u_i] = ids[key]
+        rows.append(row)
+        i += 1
+    table = np.stack(rows)
+    accepting = np.array(
+        [any(acc_states[s] for s in range(n) if (int(x) >> s) & 1) for x in subsets], dtype=bool
+    )
+    return minimize(table, accepting)
+
+
+def compile_formula(
+    formula: Formula | str, propositions: Sequence[str] | None = None
+) -> DFA:
+    """The minimal complete DFA of ``formula`` under LTLf semantics.
+
+    ``propositions`` fixes the local valuation bits; by default the formula's own propositions in
+    sorted order. It may name extra propositions (their bits are ignored by the automaton).
+    Results are cached by canonical formula, so environments may call this per episode.
+    """
+    f = parse(formula) if isinstance(formula, str) else formula
+    props = tuple(sorted(f.propositions())) if propositions is None else tuple(propositions)
+    missing = f.propositions() - set(props)
+    if missing:
+        raise LtlDatagenError(f"formula {str(f)!r} names {sorted(missing)} outside {list(props)}")
+    if len(set(props)) != len(props):
+        raise LtlDatagenError(f"duplicate propositions in {list(props)}")
+    return _compile_cached(f.canonical, props)
+
+
+@lru_cache(maxsize=65536)
+def _compile_cached(canonical: str, props: tuple[str, ...]) -> DFA:
+    import spot
+
+    table, accepting = _spot_to_dfa(spot.formula(canonical), props)
+    return DFA(props, table, accepting)
+
+
+def domain_propositions(formula: Formula, domain: Domain) -> tuple[str, ...]:
+    """The formula's propositions in the domain's order (the corpus's local-valuation order)."""
+    used = formula.propositions()
+    return tuple(p for p in domain.propositions if p in used)

@@ -1,0 +1,103 @@
+"""Bit-parallel LTLf evaluation of a whole batch of trees on a set of length-T traces.
+
+This is the cheap rejection in front of Spot: about 99% of random trees are solved by a constant
+sequence and are dropped here, exactly (it is LTLf semantics, not a heuristic), without building
+an automaton.
+
+Encoding: a sub-formula's truth along one trace is a ``T``-bit integer whose bit ``b`` is the
+truth at position ``T-1-b`` (the last position is bit 0). With that order, "the next position" is
+the next *lower* bit and every temporal operator becomes a few integer operations:
+
+* weak ``X x``: ``(x << 1) | 1`` (at the last position weak next holds);
+* ``x U y``: ``U_b = y_b | (x_b & U_{b-1})`` is exactly the carry recurrence of an addition with
+  generate ``y`` and propagate ``x``. With ``A = x | y`` and ``B = y`` the carry out of bit ``b`` is
+  bit ``b+1`` of ``(A + B) ^ A ^ B``, so ``U = ((A + B) ^ A ^ B) >> 1``;
+* ``F x = true U x``, ``G x = !F !x``.
+
+A trace is given by one ``T``-bit mask per proposition. The formula holds on the trace iff bit
+``T-1`` (position 0) of the root is set.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .domains import Domain
+from .trees import TreeBatch
+
+_DTYPE = np.uint32  # T <= 31 leaves room for the carry bit
+
+
+def constant_traces(domain: Domain, horizon: int) -> np.ndarray:
+    """Proposition masks of the ``2**k`` constant traces: shape ``(2**k, k)``."""
+    full = (1 << horizon) - 1
+    v = np.arange(1 << domain.k)[:, None]
+    return np.where((v >> np.arange(domain.k)) & 1, full, 0).astype(_DTYPE)
+
+
+def traces_to_masks(valuations: np.ndarray, k: int) -> np.ndarray:
+    """Turn traces of valuations ``(R, T)`` into proposition masks ``(R, k)`` (bit order above)."""
+    v = np.asarray(valuations, dtype=np.int64)
+    horizon = v.shape[1]
+    weights = (1 << (horizon - 1 - np.arange(horizon))).astype(np.int64)  # position i -> bit T-1-i
+    bits = (v[:, :, None] >> np.arange(k)) & 1  # (R, T, k)
+    return (bits * weights[None, :, None]).sum(axis=1).astype(_DTYPE)
+
+
+def evaluate(batch: TreeBatch, masks: np.ndarray, horizon: int, domain: Domain) -> np.ndarray:
+    """Truth of every tree on every trace at position 0: bool array ``(len(batch), R)``."""
+    if not 1 <= horizon <= 31:
+        raise ValueError("bit-parallel evaluation supports horizons 1..31")
+    n, width = batch.arity.shape
+    r = masks.shape[0]
+    full = _DTYPE((1 << horizon) - 1)
+    one = _DTYPE(1)
+    rows = np.arange(n)
+    val = np.zeros((width, n, r), dtype=_DTYPE)
+    un = {op: i for i, op in enumerate(domain.unary_ops)}
+    bi = {op: i for i, op in enumerate(domain.binary_ops)}
+    masks_t = np.ascontiguousarray(masks.T)  # (k, R)
+    for t in range(width - 1, -1, -1):
+        arity = batch.arity[:, t]
+        label = batch.label[:, t].astype(np.int64)
+        out = val[t]
+        leaf = np.flatnonzero(arity == 0)
+        if leaf.size:
+            out[leaf] = masks_t[label[leaf]]
+        x = val[batch.left[:, t].astype(np.int64), rows]
+        y = val[batch.right[:, t].astype(np.int64), rows]
+        for op, code in un.items():
+            sel = np.flatnonzero((arity == 1) & (label == code))
+            if not sel.size:
+                continue
+            a = x[sel]
+            if op == "!":
+                out[sel] = a ^ full
+            elif op == "X":
+                out[sel] = ((a << one) | one) & full
+            elif op == "F":
+                out[sel] = _until(full, a, full)
+            elif op == "G":
+                out[sel] = _until(full, a ^ full, full) ^ full
+            else:
+                raise ValueError(f"no bit-parallel rule for {op!r}")
+        for op, code in bi.items():
+            sel = np.flatnonzero((arity == 2) & (label == code))
+            if not sel.size:
+                continue
+            a, b = x[sel], y[sel]
+            if op == "&":
+                out[sel] = a & b
+            elif op == "|":
+                out[sel] = a | b
+            elif op == "U":
+                out[sel] = _until(a, b, full)
+            else:
+                raise ValueError(f"no bit-parallel rule for {op!r}")
+    top = _DTYPE(1 << (horizon - 1))
+    return (val[0] & top) != 0
+
+
+def _until(x: np.ndarray, y: np.ndarray, full) -> np.ndarray:
+    a = x | y
+    return (((a + y) ^ a ^ y) >> _DTYPE(1)) & full

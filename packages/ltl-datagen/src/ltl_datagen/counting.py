@@ -1,0 +1,91 @@
+"""Exact counts of accepted traces and exactly uniform sampling of them.
+
+``N_t(s)`` = number of traces of length ``t`` over the domain's ``2**k`` valuations that lead
+from state ``s`` to acceptance. ``N_0(s) = [s accepting]`` and
+``N_{t+1}(s) = 2**(k-m) * sum_v N_t(table[s, v])`` where ``v`` ranges over the ``2**m`` local
+valuations (the ``k-m`` propositions the formula ignores multiply every step). Counts exceed 2**63
+(32**15 > 2**75), so they are Python ints; ratios are computed from the exact integers.
+
+The same tables give uniform sampling: from state ``s`` with ``t`` steps left, take local valuation
+``v`` with probability ``N_{t-1}(table[s, v]) / N_t(s)``, then fill the ignored propositions with
+fair coin flips.
+"""
+
+from __future__ import annotations
+
+import random
+from fractions import Fraction
+
+import numpy as np
+
+from .automaton import DFA
+from .domains import Domain
+
+
+def count_table(dfa: DFA, horizon: int, k: int) -> list[list[int]]:
+    """``rows[t][s] = N_t(s)`` for ``t = 0..horizon`` (exact Python ints)."""
+    m = len(dfa.propositions)
+    if k < m:
+        raise ValueError(f"alphabet of {k} propositions is smaller than the DFA's {m}")
+    factor = 1 << (k - m)
+    n = dfa.n_states
+    # Multiplicity matrix: how many local valuations lead from s to s'.
+    mult = np.zeros((n, n), dtype=np.int64)
+    np.add.at(mult, (np.repeat(np.arange(n), dfa.table.shape[1]), dfa.table.reshape(-1)), 1)
+    edges = [[(int(d), int(mult[s, d])) for d in np.flatnonzero(mult[s])] for s in range(n)]
+    rows = [[int(a) for a in dfa.accepting]]
+    for _ in range(horizon):
+        prev = rows[-1]
+        rows.append([factor * sum(w * prev[d] for d, w in edges[s]) for s in range(n)])
+    return rows
+
+
+def accepted_count(dfa: DFA, horizon: int, k: int) -> int:
+    """Number of accepted traces of length exactly ``horizon`` over ``2**k`` valuations."""
+    return count_table(dfa, horizon, k)[horizon][0]
+
+
+def acceptance_ratio(count: int, horizon: int, k: int) -> float:
+    """``count / (2**k)**horizon`` as float64: the success rate of a uniformly random agent."""
+    return float(Fraction(count, 1 << (k * horizon)))
+
+
+def sample_accepted(
+    dfa: DFA, horizon: int, domain: Domain, n: int, seed: int,
+    rows: list[list[int]] | None = None,
+) -> np.ndarray:
+    """``n`` traces drawn uniformly (with replacement) from the accepted length-``horizon`` traces.
+
+    Returns domain valuations, shape ``(n, horizon)``. Raises ``ValueError`` if none is accepted.
+    """
+    k = domain.k
+    rows = count_table(dfa, horizon, k) if rows is None else rows
+    if rows[horizon][0] == 0:
+        raise ValueError("the formula accepts no trace of this length")
+    rnd = random.Random(seed)
+    bits = dfa.gather_bits(domain.propositions)
+    free = [b for b in range(k) if b not in set(bits.tolist())]
+    table = dfa.table
+    width = table.shape[1]
+    out = np.zeros((n, horizon), dtype=np.int64)
+    for i in range(n):
+        s = 0
+        for t in range(horizon):
+            left = horizon - t - 1
+            r = rnd.randrange(rows[left + 1][s] >> (k - len(bits)))
+            nxt = rows[left]
+            for v in range(width):
+                w = nxt[table[s, v]]
+                if r < w:
+                    break
+                r -= w
+            else:  # pragma: no cover - the counts guarantee a hit
+                raise AssertionError("inconsistent count table")
+            value = 0
+            for j, b in enumerate(bits):
+                value |= ((v >> j) & 1) << int(b)
+            for b in free:
+                value |= rnd.getrandbits(1) << b
+            out[i, t] = value
+            s = int(table[s, v])
+    return out

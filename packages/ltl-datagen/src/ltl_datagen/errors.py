@@ -1,0 +1,34 @@
+"""Exception types for errors a user can cause.
+
+Every error the CLI reports as a one-line message derives from :class:`LtlDatagenError`; anything
+else escaping is a bug in this package.
+"""
+
+from __future__ import annotations
+
+
+class LtlDatagenError(Exception):
+    """Base class of user-facing errors (bad formula, bad corpus, bad option)."""
+
+
+class FormulaSyntaxError(LtlDatagenError, ValueError):
+    """A formula string is malformed; the message names the column and what was expected."""
+
+    def __init__(self, text: str, column: int | None, reason: str) -> None:
+        self.text = text
+        self.column = column
+        self.reason = reason
+        where = f" at column {column}" if column is not None else ""
+        super().__init__(f"malformed formula {text!r}{where}: {reason}")
+
+
+class UnsupportedFormulaError(LtlDatagenError, ValueError):
+    """A formula parses but uses something outside LTLf over propositions (e.g. PSL/SERE)."""
+
+
+class UnknownPropositionError(LtlDatagenError, ValueError):
+    """A formula mentions a proposition the domain does not have."""
+
+
+class CorpusError(LtlDatagenError):
+    """A corpus file is missing, corrupt, foreign, or of an unsupported schema version."""

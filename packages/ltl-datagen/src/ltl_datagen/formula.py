@@ -1,0 +1,287 @@
+"""The formula type: an immutable, binary parse tree that round-trips through Spot.
+
+Why our own tree and not Spot's objects directly: the network mirrors a *binary* parse tree, while
+Spot flattens ``a & b & c`` into one n-ary node and reorders operands. We therefore take Spot's parse
+(which also defines the automaton) and turn each n-ary ``&``/``|`` into a left-deep chain in Spot's
+own operand order. :meth:`Formula.to_spot` rebuilds the identical Spot formula, so the tree the
+network sees and the automaton the reward uses come from one object and cannot disagree (the
+authors' code disagreed on ~46% of formulas, original-code.md section 3).
+
+Printing uses Spot's syntax, parenthesising every binary sub-formula, so any printed formula can be
+pasted into Spot's tools and parses back to the same tree.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Iterable, Iterator
+from dataclasses import dataclass
+
+import numpy as np
+
+from .domains import Domain
+from .errors import FormulaSyntaxError, UnknownPropositionError, UnsupportedFormulaError
+
+#: Every operator a Formula may hold, in the order that fixes node-kind ids (see
+#: :func:`node_vocabulary`). The generator uses the first seven; the rest are accepted from users so
+#: that a model can say clearly that it has no sub-network for them.
+OPERATORS: tuple[str, ...] = (
+    "!", "&", "|", "X", "F", "G", "U",
+    "R", "W", "M", "->", "<->", "xor", "X[!]", "true", "false",
+)
+ARITY: dict[str, int] = {
+    "!": 1, "X": 1, "F": 1, "G": 1, "X[!]": 1,
+    "&": 2, "|": 2, "U": 2, "R": 2, "W": 2, "M": 2, "->": 2, "<->": 2, "xor": 2,
+    "true": 0, "false": 0,
+}
+COMMUTATIVE: frozenset[str] = frozenset({"&", "|", "<->", "xor"})
+
+_SPOT_KIND_TO_OP = {
+    "Not": "!", "And": "&", "Or": "|", "X": "X", "strong_X": "X[!]", "F": "F", "G": "G",
+    "U": "U", "R": "R", "W": "W", "M": "M", "Implies": "->", "Equiv": "<->", "Xor": "xor",
+    "tt": "true", "ff": "false",
+}
+_NARY = {"&", "|"}
+_CARET = re.compile(r">>> (?P<text>.*)\n(?P<pad> *)\^+\n(?P<msg>[^\n]+)")
+
+
+@dataclass(frozen=True, slots=True)
+class Formula:
+    """An LTL(f) formula as a binary tree.
+
+    ``op`` is ``"ap"`` for a proposition (its name in ``name``) or one of :data:`OPERATORS`.
+    Instances are hashable values; build them with :func:`parse`, :func:`ap` and :func:`node`.
+    """
+
+    op: str
+    children: tuple[Formula, ...] = ()
+    name: str | None = None
+
+    # ----------------------------------------------------------------- structure
+    @property
+    def is_ap(self) -> bool:
+        return self.op == "ap"
+
+    def walk(self) -> Iterator[Formula]:
+        """Nodes in pre-order (parent before children, left before right)."""
+        stack = [self]
+        while stack:
+            n = stack.pop()
+            yield n
+            stack.extend(reversed(n.children))
+
+    @property
+    def size(self) -> int:
+        """Elements = operators + propositions (the paper's "tree nodes")."""
+        return sum(1 for _ in self.walk())
+
+    @property
+    def depth(self) -> int:
+        """Height of the tree; **a single proposition has depth 0** (as the authors' statistics)."""
+        if not self.children:
+            return 0
+        return 1 + max(c.depth for c in self.children)
+
+    def propositions(self) -> frozenset[str]:
+        """Distinct propositions (the paper's "symbols")."""
+        return frozenset(n.name for n in self.walk() if n.is_ap)  # type: ignore[misc]
+
+    def operators(self) -> frozenset[str]:
+        return frozenset(n.op for n in self.walk() if not n.is_ap)
+
+    def replace_ap(self, mapping: dict[str, Formula]) -> Formula:
+        """Substitute propositions (used e.g. by closer-until style rewrites)."""
+        if self.is_ap:
+            return mapping.get(self.name, self)  # type: ignore[arg-type]
+        return Formula(self.op, tuple(c.replace_ap(mapping) for c in self.children))
+
+    # ----------------------------------------------------------------- printing
+    def __str__(self) -> str:
+        if self.is_ap:
+            return self.name  # type: ignore[return-value]
+        if self.op in ("true", "false"):
+            return self.op
+        if len(self.children) == 1:
+            (c,) = self.children
+            inner = f"({c})" if len(c.children) == 2 else str(c)
+            sep = "" if self.op == "!" else " "
+            return f"{self.op}{sep}{inner}"
+        left, right = (f"({c})" if len(c.children) == 2 else str(c) for c in self.children)
+        return f"{left} {self.op} {right}"
+
+    def __repr__(self) -> str:
+        return f"Formula({str(self)!r})"
+
+    # ----------------------------------------------------------------- Spot bridge
+    def to_spot(self):  # -> spot.formula
+        """The identical Spot formula (Spot re-flattens our left-deep ``&``/``|`` chains)."""
+        import spot
+
+        F = spot.formula
+        if self.is_ap:
+            return F.ap(self.name)
+        op = self.op
+        if op == "true":
+            return F.tt()
+        if op == "false":
+            return F.ff()
+        kids = [c.to_spot() for c in self.children]
+        if op == "!":
+            return F.Not(kids[0])
+        if op == "&":
+            return F.And(kids)
+        if op == "|":
+            return F.Or(kids)
+        if op == "X":
+            return F.X(kids[0])
+        if op == "X[!]":
+            return F.strong_X(kids[0])
+        if op == "F":
+            return F.F(kids[0])
+        if op == "G":
+            return F.G(kids[0])
+        return {
+            "U": F.U, "R": F.R, "W": F.W, "M": F.M,
+            "->": F.Implies, "<->": F.Equiv, "xor": F.Xor,
+        }[op](*kids)
+
+    @staticmethod
+    def from_spot(f) -> Formula:
+        """Spot's parse as a binary tree (n-ary ``&``/``|`` become left-deep chains)."""
+        kind = f.kindstr()
+        if kind == "ap":
+            return Formula("ap", (), f.ap_name())
+        op = _SPOT_KIND_TO_OP.get(kind)
+        if op is None:
+            raise UnsupportedFormulaError(
+                f"formula {str(f)!r} uses {kind!r}, which is not an LTL operator over propositions "
+                "(SERE/PSL operators are not supported)"
+            )
+        kids = [Formula.from_spot(c) for c in f]
+        if op in _NARY:
+            tree = kids[0]
+            for k in kids[1:]:
+                tree = Formula(op, (tree, k))
+            return tree
+        return Formula(op, tuple(kids))
+
+    @property
+    def canonical(self) -> str:
+        """One string per formula: Spot's printing of it (used for dedup and splits)."""
+        return str(self.to_spot())
+
+    def canonicalize(self) -> Formula:
+        """The tree Spot's parse gives for this formula (operand order, trivial identities)."""
+        return Formula.from_spot(self.to_spot())
+
+    def skeleton(self) -> str:
+        """The formula with every proposition blanked, invariant under reordering ``&``/``|``.
+
+        Two formulas with equal skeletons differ only in which propositions they name; the
+        out-of-domain test splits share no skeleton with training (original-code.md section 2.7).
+        """
+        if self.is_ap:
+            return "_"
+        if self.op in _NARY:
+            parts = sorted(c.skeleton() for c in _chain_operands(self, self.op))
+            return "(" + f" {self.op} ".join(parts) + ")"
+        if len(self.children) == 2:
+            left, right = (c.skeleton() for c in self.children)
+            if self.op in COMMUTATIVE:
+                left, right = sorted((left, right))
+            return f"({left} {self.op} {right})"
+        if self.children:
+            return f"{self.op}({self.children[0].skeleton()})"
+        return self.op
+
+    # ----------------------------------------------------------------- arrays
+    def tree_arrays(self, vocabulary: dict[str, int]) -> tuple[np.ndarray, np.ndarray]:
+        """Pre-order node kinds and child indices, as consumers (envs, networks) store them.
+
+        Returns ``(kinds, children)``: ``kinds[i]`` is ``vocabulary[op or proposition]``;
+        ``children[i] = (left, right)`` with ``-1`` for a missing child. Node 0 is the root and
+        every child has a larger index than its parent, so iterating indices backwards visits
+        children before parents.
+        """
+        nodes = list(self.walk())
+        index = {id(n): i for i, n in enumerate(nodes)}
+        kinds = np.empty(len(nodes), dtype=np.int16)
+        children = np.full((len(nodes), 2), -1, dtype=np.int16)
+        for i, n in enumerate(nodes):
+            key = n.name if n.is_ap else n.op
+            try:
+                kinds[i] = vocabulary[key]
+            except KeyError:
+                raise UnsupportedFormulaError(
+                    f"formula {str(self)!r}: {key!r} is not in the node vocabulary"
+                ) from None
+            for j, c in enumerate(n.children):
+                children[i, j] = index[id(c)]
+        return kinds, children
+
+
+def _chain_operands(f: Formula, op: str) -> list[Formula]:
+    out: list[Formula] = []
+    stack = [f]
+    while stack:
+        n = stack.pop()
+        if n.op == op:
+            stack.extend(reversed(n.children))
+        else:
+            out.append(n)
+    return out
+
+
+def ap(name: str) -> Formula:
+    return Formula("ap", (), name)
+
+
+def node(op: str, *children: Formula) -> Formula:
+    """Build an operator node, checking its arity."""
+    if op not in ARITY:
+        raise UnsupportedFormulaError(f"unknown operator {op!r}")
+    if ARITY[op] != len(children):
+        raise UnsupportedFormulaError(f"operator {op!r} takes {ARITY[op]} operands, got {len(children)}")
+    return Formula(op, tuple(children))
+
+
+def node_vocabulary(domain: Domain, extra: Iterable[str] = ()) -> dict[str, int]:
+    """Node-kind ids for a domain: 0 is padding, then :data:`OPERATORS`, then propositions.
+
+    ``extra`` appends more proposition names (the Craft env's ``closer_p`` twins).
+    """
+    names = [*OPERATORS, *domain.propositions, *extra]
+    return {name: i + 1 for i, name in enumerate(names)}
+
+
+def parse(text: str, domain: Domain | None = None) -> Formula:
+    """Parse a formula in Spot's syntax into its canonical binary tree.
+
+    Raises :class:`FormulaSyntaxError` with the column of the first problem, and
+    :class:`UnknownPropositionError` if ``domain`` is given and the formula names a proposition
+    outside it.
+    """
+    import spot
+
+    if not isinstance(text, str) or not text.strip():
+        raise FormulaSyntaxError(str(text), None, "empty formula")
+    try:
+        f = spot.formula(text)
+    except SyntaxError as exc:
+        m = _CARET.search(str(exc))
+        if m:
+            raise FormulaSyntaxError(text, len(m["pad"]) - 3, m["msg"].strip()) from None
+        raise FormulaSyntaxError(text, None, " ".join(str(exc).split())) from None
+    if not f.is_ltl_formula():
+        raise UnsupportedFormulaError(
+            f"formula {text!r} is not plain LTL (SERE/PSL operators are not supported)"
+        )
+    tree = Formula.from_spot(f)
+    if domain is not None:
+        unknown = sorted(tree.propositions() - set(domain.propositions))
+        if unknown:
+            raise UnknownPropositionError(
+                f"formula {text!r} names {', '.join(map(repr, unknown))}, not propositions of the "
+                f"{domain.name} domain ({', '.join(domain.propositions)})"
+            )
+    return tree

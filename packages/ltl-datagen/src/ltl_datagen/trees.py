@@ -1,0 +1,156 @@
+"""Uniform random formula trees, sampled in batches by exact counting.
+
+"Uniform over trees" (paper section IV-A): for a size ``n`` every labelled tree with ``n`` elements
+(operators + propositions) is equally likely. With ``L`` proposition labels, ``U`` unary and ``B``
+binary operators, the number of trees of size ``n`` is
+
+    C(1) = L,    C(n) = U * C(n-1) + B * sum_{i=1}^{n-2} C(i) * C(n-1-i).
+
+A tree of size ``n`` is drawn top-down in pre-order: its root is unary with probability
+``U*C(n-1)/C(n)`` or binary with left size ``i`` with probability ``B*C(i)*C(n-1-i)/C(n)``; labels
+are uniform given the shape. All trees of one size have the same number of nodes, so a whole batch
+advances in lock-step through numpy arrays (a stack of pending sizes per tree) instead of a Python
+recursion per tree.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+
+from .domains import Domain
+from .formula import Formula
+
+
+@lru_cache(maxsize=64)
+def tree_counts(n_max: int, n_leaves: int, n_unary: int, n_binary: int) -> tuple[int, ...]:
+    """Exact numbers of labelled trees of each size ``0..n_max`` (index 0 is unused, 0)."""
+    c = [0] * (n_max + 1)
+    if n_max >= 1:
+        c[1] = n_leaves
+    for n in range(2, n_max + 1):
+        c[n] = n_unary * c[n - 1] + n_binary * sum(c[i] * c[n - 1 - i] for i in range(1, n - 1))
+    return tuple(c)
+
+
+@lru_cache(maxsize=64)
+def _option_cdf(n_max: int, n_leaves: int, n_unary: int, n_binary: int) -> np.ndarray:
+    """``cdf[s, j]``: cumulative probability of option ``j`` at a node of size ``s``.
+
+    Option 0 is "unary", option ``j >= 1`` is "binary with a left subtree of size ``j``".
+    Unused entries are 2.0 so that a uniform draw never selects them.
+    """
+    c = tree_counts(n_max, n_leaves, n_unary, n_binary)
+    cdf = np.full((n_max + 1, n_max), 2.0)
+    for s in range(2, n_max + 1):
+        weights = [n_unary * c[s - 1]] + [n_binary * c[i] * c[s - 1 - i] for i in range(1, s - 1)]
+        total = sum(weights)
+        acc = 0
+        for j, w in enumerate(weights):
+            acc += w
+            cdf[s, j] = acc / total
+        cdf[s, len(weights) - 1] = 1.0
+    return cdf
+
+
+@dataclass
+class TreeBatch:
+    """A batch of trees in padded pre-order arrays.
+
+    ``arity[i, t]`` is 0 (proposition), 1 or 2; ``label[i, t]`` indexes the domain's propositions,
+    unary or binary operators according to the arity; ``left``/``right`` are child columns (0 when
+    absent); ``n_nodes[i]`` the tree's size. Columns ``>= n_nodes[i]`` are padding.
+    """
+
+    arity: np.ndarray
+    label: np.ndarray
+    left: np.ndarray
+    right: np.ndarray
+    n_nodes: np.ndarray
+
+    def __len__(self) -> int:
+        return int(self.n_nodes.shape[0])
+
+    def take(self, index: np.ndarray) -> TreeBatch:
+        return TreeBatch(
+            self.arity[index], self.label[index], self.left[index], self.right[index],
+            self.n_nodes[index],
+        )
+
+    def to_formula(self, i: int, domain: Domain) -> Formula:
+        """Tree ``i`` as a :class:`Formula` (not canonicalised)."""
+        arity, label, left, right = self.arity[i], self.label[i], self.left[i], self.right[i]
+
+        def build(t: int) -> Formula:
+            a, lab = int(arity[t]), int(label[t])
+            if a == 0:
+                return Formula("ap", (), domain.propositions[lab])
+            if a == 1:
+                return Formula(domain.unary_ops[lab], (build(int(left[t])),))
+            return Formula(domain.binary_ops[lab], (build(int(left[t])), build(int(right[t]))))
+
+        return build(0)
+
+
+def sample_shapes(n: int, count: int, domain: Domain, rng: np.random.Generator) -> TreeBatch:
+    """``count`` uniform random trees of exactly ``n`` elements over ``domain``."""
+    if n < 1:
+        raise ValueError("tree size must be at least 1")
+    L, U, B = domain.k, len(domain.unary_ops), len(domain.binary_ops)
+    cdf = _option_cdf(n, L, U, B)
+    rows = np.arange(count)
+    stack = np.zeros((count, n + 1), dtype=np.int64)
+    stack[:, 0] = n
+    sp = np.ones(count, dtype=np.int64)
+    size = np.zeros((count, n), dtype=np.int64)
+    arity = np.zeros((count, n), dtype=np.int8)
+    draws = rng.random((n, count))
+    for t in range(n):
+        sp -= 1
+        s = stack[rows, sp]
+        size[:, t] = s
+        opt = (draws[t][:, None] >= cdf[s]).sum(axis=1)
+        leaf = s == 1
+        unary = ~leaf & (opt == 0)
+        binary = ~leaf & (opt > 0)
+        arity[:, t] = np.where(leaf, 0, np.where(unary, 1, 2))
+        # Push the right subtree first so that the left one is expanded next (pre-order).
+        right_size = s - 1 - opt
+        stack[rows[binary], sp[binary]] = right_size[binary]
+        sp[binary] += 1
+        child = np.where(unary, s - 1, opt)
+        has_child = unary | binary
+        stack[rows[has_child], sp[has_child]] = child[has_child]
+        sp[has_child] += 1
+    n_labels = np.choose(arity, [L, U, B])
+    label = (rng.random((count, n)) * n_labels).astype(np.int8)
+    cols = np.arange(n)
+    left = np.where(arity > 0, cols + 1, 0)
+    nxt_size = np.concatenate([size[:, 1:], np.zeros((count, 1), dtype=np.int64)], axis=1)
+    right = np.where(arity == 2, cols + 1 + nxt_size, 0)
+    return TreeBatch(arity, label, left.astype(np.int16), right.astype(np.int16),
+                     np.full(count, n, dtype=np.int16))
+
+
+def sample_trees(
+    sizes: np.ndarray, domain: Domain, rng: np.random.Generator
+) -> TreeBatch:
+    """Uniform random trees with the given sizes (one per entry), padded to the largest size."""
+    sizes = np.asarray(sizes, dtype=np.int64)
+    width = int(sizes.max())
+    count = len(sizes)
+    out = TreeBatch(
+        np.zeros((count, width), np.int8), np.zeros((count, width), np.int8),
+        np.zeros((count, width), np.int16), np.zeros((count, width), np.int16),
+        sizes.astype(np.int16),
+    )
+    for n in np.unique(sizes):
+        idx = np.flatnonzero(sizes == n)
+        part = sample_shapes(int(n), len(idx), domain, rng)
+        out.arity[idx, :n] = part.arity
+        out.label[idx, :n] = part.label
+        out.left[idx, :n] = part.left
+        out.right[idx, :n] = part.right
+    return out
