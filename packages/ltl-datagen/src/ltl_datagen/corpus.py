@@ -98,10 +98,7 @@ class FormulaRecord:
 
     def to_row(self) -> dict[str, Any]:
         f = self.formula
-        nodes = list(f.walk())
-        index = {id(n): i for i, n in enumerate(nodes)}
-        left = [index[id(n.children[0])] if n.children else -1 for n in nodes]
-        right = [index[id(n.children[1])] if len(n.children) == 2 else -1 for n in nodes]
+        nodes, left, right = f.preorder()
         return {
             "id": self.id,
             "split": self.split,
@@ -114,8 +111,8 @@ class FormulaRecord:
             "propositions": len(f.propositions()),
             "depth": f.depth,
             "tree_ops": [n.name if n.is_ap else n.op for n in nodes],
-            "tree_left": left,
-            "tree_right": right,
+            "tree_left": left.tolist(),
+            "tree_right": right.tolist(),
             "dfa_props": list(self.dfa.propositions),
             "dfa_states": self.dfa.n_states,
             "dfa_table": self.dfa.table.reshape(-1).tolist(),
@@ -139,10 +136,13 @@ def tree_from_arrays(ops: Sequence[str], left: Sequence[int], right: Sequence[in
 
 
 def write_corpus(
-    path: str | Path, records: Sequence[FormulaRecord], domain: Domain, horizon: int,
-    params: dict[str, Any], stats: dict[str, Any],
+    path: str | Path, records: Sequence[FormulaRecord | dict[str, Any]], domain: Domain,
+    horizon: int, params: dict[str, Any], stats: dict[str, Any],
 ) -> None:
-    """Write a corpus atomically: a temporary file in the target folder, then a rename."""
+    """Write a corpus atomically: a temporary file in the target folder, then a rename.
+
+    ``records`` are :class:`FormulaRecord` objects or rows already in the schema's form.
+    """
     path = Path(path)
     meta = {
         "schema_version": SCHEMA_VERSION,
@@ -152,7 +152,8 @@ def write_corpus(
         "params": params,
         "stats": stats,
     }
-    table = pa.Table.from_pylist([r.to_row() for r in records], schema=SCHEMA)
+    rows = [r.to_row() if isinstance(r, FormulaRecord) else r for r in records]
+    table = pa.Table.from_pylist(rows, schema=SCHEMA)
     table = table.replace_schema_metadata({META_KEY: json.dumps(meta, sort_keys=True).encode()})
     atomic_write_parquet(table, path)
 

@@ -62,6 +62,26 @@ class Formula:
     def is_ap(self) -> bool:
         return self.op == "ap"
 
+    def preorder(self) -> tuple[list[Formula], np.ndarray, np.ndarray]:
+        """Nodes in pre-order with the pre-order index of each node's left and right child.
+
+        Indices come from positions, not object identity, so subtrees shared between branches
+        (e.g. after :meth:`replace_ap`) still get one index per occurrence. -1 = no child.
+        """
+        nodes = list(self.walk())
+        sizes = np.ones(len(nodes), dtype=np.int64)
+        left = np.full(len(nodes), -1, dtype=np.int64)
+        right = np.full(len(nodes), -1, dtype=np.int64)
+        for i in range(len(nodes) - 1, -1, -1):
+            arity = len(nodes[i].children)
+            if arity >= 1:
+                left[i] = i + 1
+                sizes[i] += sizes[i + 1]
+            if arity == 2:
+                right[i] = i + 1 + sizes[i + 1]
+                sizes[i] += sizes[right[i]]
+        return nodes, left, right
+
     def walk(self) -> Iterator[Formula]:
         """Nodes in pre-order (parent before children, left before right)."""
         stack = [self]
@@ -203,10 +223,8 @@ class Formula:
         every child has a larger index than its parent, so iterating indices backwards visits
         children before parents.
         """
-        nodes = list(self.walk())
-        index = {id(n): i for i, n in enumerate(nodes)}
+        nodes, left, right = self.preorder()
         kinds = np.empty(len(nodes), dtype=np.int16)
-        children = np.full((len(nodes), 2), -1, dtype=np.int16)
         for i, n in enumerate(nodes):
             key = n.name if n.is_ap else n.op
             try:
@@ -215,8 +233,7 @@ class Formula:
                 raise UnsupportedFormulaError(
                     f"formula {str(self)!r}: {key!r} is not in the node vocabulary"
                 ) from None
-            for j, c in enumerate(n.children):
-                children[i, j] = index[id(c)]
+        children = np.stack([left, right], axis=1).astype(np.int16)
         return kinds, children
 
 

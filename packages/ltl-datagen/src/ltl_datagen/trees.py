@@ -154,3 +154,33 @@ def sample_trees(
         out.left[idx, :n] = part.left
         out.right[idx, :n] = part.right
     return out
+
+
+def formulas_to_batch(formulas: list[Formula], domain: Domain) -> TreeBatch:
+    """Pack formulas built from the domain's operators into a :class:`TreeBatch`.
+
+    Raises ``KeyError`` for an operator or proposition outside the domain.
+    """
+    un = {op: i for i, op in enumerate(domain.unary_ops)}
+    bi = {op: i for i, op in enumerate(domain.binary_ops)}
+    props = {p: i for i, p in enumerate(domain.propositions)}
+    width = max(f.size for f in formulas)
+    count = len(formulas)
+    out = TreeBatch(
+        np.zeros((count, width), np.int8), np.zeros((count, width), np.int8),
+        np.zeros((count, width), np.int16), np.zeros((count, width), np.int16),
+        np.zeros(count, np.int16),
+    )
+    for i, f in enumerate(formulas):
+        nodes, left, right = f.preorder()
+        out.n_nodes[i] = len(nodes)
+        for t, n in enumerate(nodes):
+            if n.is_ap:
+                out.label[i, t] = props[n.name]
+            elif len(n.children) == 1:
+                out.arity[i, t], out.label[i, t] = 1, un[n.op]
+                out.left[i, t] = left[t]
+            else:
+                out.arity[i, t], out.label[i, t] = 2, bi[n.op]
+                out.left[i, t], out.right[i, t] = left[t], right[t]
+    return out

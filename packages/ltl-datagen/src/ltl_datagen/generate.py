@@ -1,0 +1,463 @@
+"""The corpus pipeline: tasks of random candidates, filtered in parallel, merged in order.
+
+Determinism whatever the number of workers: work is cut into *tasks*, each a fixed batch of
+candidates drawn from its own seed (``SeedSequence(seed, spawn_key=(split, task))``). A task's
+output depends on nothing else. The coordinator consumes task results strictly in task order,
+deduplicates and applies the split exclusions in that order, and stops once the split is full, so
+the corpus is a function of the seed and the options alone. Workers only change how many tasks
+run at once (extra tasks computed past the end are discarded).
+
+Resumability: every finished task is written as a JSON shard under ``<output>.parts/``; a rerun
+with ``resume=True`` reads those instead of recomputing, and yields the same corpus.
+
+Per candidate, the cost that matters (about 1 in 1,500 passes): trees are sampled and checked on
+all constant sequences in batched numpy (:mod:`bitparallel`, exact LTLf), and only survivors
+(about 2%) reach Spot.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib.metadata
+import itertools
+import json
+import os
+import shutil
+import tempfile
+import time
+import zlib
+from collections import Counter
+from collections.abc import Callable, Iterator
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .bitparallel import constant_traces, evaluate
+from .corpus import FormulaRecord, write_corpus
+from .domains import Domain, get_domain
+from .errors import LtlDatagenError
+from .hardness import HardnessConfig, Verdict, judge
+from .mutation import DiversityConfig, find_partner
+from .trees import sample_trees, tree_counts
+
+SOLVABILITY_GROUP = "ltl_datagen.solvability"
+
+
+@dataclass(frozen=True)
+class SplitSpec:
+    """One split to generate: its name, size range and how many formulas it holds."""
+
+    name: str
+    size_range: tuple[int, int]
+    target: int
+    pairs: bool = False
+
+
+@dataclass(frozen=True)
+class GenerationConfig:
+    """Every knob of ``ltl-datagen make``; all of it goes into the corpus metadata."""
+
+    domain: str = "symbol"
+    n_train: int = 10_000
+    n_test: int = 1_000
+    seed: int = 0
+    train_sizes: tuple[int, int] = (1, 10)
+    test_sizes: tuple[tuple[int, int], ...] = ((1, 10), (11, 15), (16, 20))
+    size_prior: str = "uniform"
+    hardness: HardnessConfig = field(default_factory=HardnessConfig)
+    diversity: DiversityConfig = field(default_factory=DiversityConfig)
+    batch_size: int = 8192
+    craft_maps: int = 4
+    solvability: str | None = None  # "module:function" of the solvability check, if any
+    max_tasks_per_split: int = 20_000  # a split that cannot fill stops here (shortfall reported)
+
+    def __post_init__(self) -> None:
+        if self.size_prior not in ("uniform", "trees"):
+            raise LtlDatagenError(f"size prior must be 'uniform' or 'trees', not {self.size_prior!r}")
+        for lo, hi in (self.train_sizes, *self.test_sizes):
+            if not 1 <= lo <= hi:
+                raise LtlDatagenError(f"size range {lo}-{hi} is empty or starts below 1")
+        if self.n_train < 0 or self.n_test < 0:
+            raise LtlDatagenError("set sizes must be non-negative")
+        if self.batch_size < 1:
+            raise LtlDatagenError("batch size must be positive")
+        get_domain(self.domain)
+
+    def to_dict(self) -> dict[str, Any]:
+        d = asdict(self)
+        d["train_sizes"] = list(self.train_sizes)
+        d["test_sizes"] = [list(r) for r in self.test_sizes]
+        return d
+
+    def fingerprint(self) -> str:
+        return hashlib.sha256(json.dumps(self.to_dict(), sort_keys=True).encode()).hexdigest()[:16]
+
+    def splits(self) -> list[SplitSpec]:
+        specs = [SplitSpec("train", self.train_sizes, self.n_train, pairs=True)]
+        specs += [SplitSpec(f"test-{lo}-{hi}", (lo, hi), self.n_test) for lo, hi in self.test_sizes]
+        return specs
+
+
+def find_solvability(domain: str) -> str | None:
+    """The entry point (``module:attr``) another package registered for ``domain``, if any."""
+    for ep in importlib.metadata.entry_points(group=SOLVABILITY_GROUP):
+        if ep.name == domain:
+            return ep.value
+    return None
+
+
+def _load_callable(spec: str) -> Callable[..., bool]:
+    module, _, attr = spec.partition(":")
+    obj: Any = importlib.import_module(module)
+    for part in attr.split("."):
+        obj = getattr(obj, part)
+    return obj
+
+
+def _size_sampler(config: GenerationConfig, domain: Domain, size_range: tuple[int, int]):
+    lo, hi = size_range
+    sizes = np.arange(lo, hi + 1)
+    if config.size_prior == "uniform":
+        p = np.full(len(sizes), 1.0 / len(sizes))
+    else:  # proportional to the number of trees: uniform over all trees in the range
+        c = tree_counts(hi, domain.k, len(domain.unary_ops), len(domain.binary_ops))
+        w = np.array([float(c[s]) for s in sizes])
+        p = w / w.sum()
+    return lambda rng, n: rng.choice(sizes, size=n, p=p)
+
+
+def run_task(config: GenerationConfig, split: SplitSpec, split_index: int, task: int) -> dict:
+    """Generate one task's accepted formulas (pairs for train). Pure function of its inputs."""
+    domain = get_domain(config.domain)
+    hard = config.hardness
+    rng = np.random.default_rng(np.random.SeedSequence(config.seed, spawn_key=(split_index, task)))
+    solvable = _load_callable(config.solvability) if config.solvability else None
+    stats: Counter[str] = Counter()
+    timing: Counter[str] = Counter()
+    t0 = time.perf_counter()
+    sizes = _size_sampler(config, domain, split.size_range)(rng, config.batch_size)
+    batch = sample_trees(sizes, domain, rng)
+    t1 = time.perf_counter()
+    if hard.reject_constant:
+        survive = ~evaluate(batch, constant_traces(domain, hard.horizon), hard.horizon, domain).any(1)
+    else:
+        survive = np.ones(len(batch), dtype=bool)
+    t2 = time.perf_counter()
+    timing["sample_s"] += t1 - t0
+    timing["constant_filter_s"] += t2 - t1
+    stats["candidates"] = len(batch)
+    stats["constant_rejected"] = int((~survive).sum())
+    lo, hi = split.size_range
+    seen: set[str] = set()
+    items: list[dict] = []
+    for i in np.flatnonzero(survive):
+        ts = time.perf_counter()
+        f = batch.to_formula(int(i), domain).canonicalize()
+        canon = f.canonical
+        if not lo <= f.size <= hi:
+            stats["size_changed_by_canonical_form"] += 1
+            continue
+        if canon in seen:
+            stats["duplicate"] += 1
+            continue
+        seen.add(canon)
+        stats["spot_calls"] += 1
+        verdict = judge(f, domain, hard)
+        timing["spot_and_count_s"] += time.perf_counter() - ts
+        if not verdict.accepted:
+            stats[f"rejected: {verdict.reason}"] += 1
+            continue
+        if solvable is not None:
+            tsolve = time.perf_counter()
+            ok = solvable(f, horizon=hard.horizon, n_maps=config.craft_maps,
+                          seed=_stable_seed(config.seed, canon))
+            timing["solvability_s"] += time.perf_counter() - tsolve
+            if not ok:
+                stats["rejected: unsolvable on sampled maps"] += 1
+                continue
+        stats["hard"] += 1
+        if not split.pairs:
+            items.append(_row(verdict))
+            continue
+        tm = time.perf_counter()
+        sub: dict[str, int] = {}
+        partner = find_partner(verdict, split.size_range, domain, hard, config.diversity, rng,
+                               seen, sub)
+        while partner is not None and solvable is not None and not solvable(
+            partner.formula, horizon=hard.horizon, n_maps=config.craft_maps,
+            seed=_stable_seed(config.seed, partner.formula.canonical),
+        ):
+            stats["rejected: unsolvable on sampled maps"] += 1
+            seen.add(partner.formula.canonical)
+            partner = find_partner(verdict, split.size_range, domain, hard, config.diversity,
+                                   rng, seen, sub)
+        timing["mutation_s"] += time.perf_counter() - tm
+        stats.update(sub)
+        if partner is None:
+            stats["no diverse partner"] += 1
+            continue
+        seen.add(partner.formula.canonical)
+        items.append(_row(verdict))
+        items.append(_row(partner))
+    timing["total_s"] += time.perf_counter() - t0
+    return {"task": task, "items": items, "stats": dict(stats), "timing": dict(timing)}
+
+
+def _stable_seed(seed: int, canonical: str) -> int:
+    return (seed * 1_000_003 + zlib.crc32(canonical.encode())) % 2**32
+
+
+def _row(v: Verdict) -> dict[str, Any]:
+    rec = FormulaRecord(id=-1, split="", formula=v.formula, dfa=v.dfa, accepted_count=v.count,
+                        accept_ratio=v.ratio)
+    row = rec.to_row()
+    del row["id"], row["split"], row["pair_id"], row["mutant"], row["source_id"]
+    return row
+
+
+# ----------------------------------------------------------------------------- shards
+class ShardStore:
+    """Finished tasks on disk, so an interrupted run resumes where it stopped."""
+
+    def __init__(self, root: Path, config: GenerationConfig, resume: bool) -> None:
+        self.root = root
+        manifest = root / "manifest.json"
+        if root.exists():
+            if not resume:
+                raise LtlDatagenError(
+                    f"{root} holds an earlier, unfinished run; pass --resume to continue it or "
+                    "delete the folder to start over"
+                )
+            try:
+                old = json.loads(manifest.read_text())
+            except (OSError, json.JSONDecodeError):
+                raise LtlDatagenError(f"{root}: missing or unreadable manifest.json") from None
+            if old.get("fingerprint") != config.fingerprint():
+                raise LtlDatagenError(
+                    f"{root} was written with other options than this run; rerun with the "
+                    "original options or delete the folder"
+                )
+        else:
+            root.mkdir(parents=True)
+            _atomic_text(manifest, json.dumps(
+                {"fingerprint": config.fingerprint(), "config": config.to_dict()}, indent=1))
+
+    def path(self, split: str, task: int) -> Path:
+        return self.root / f"{split}-{task:06d}.json"
+
+    def load(self, split: str, task: int) -> dict | None:
+        p = self.path(split, task)
+        if not p.exists():
+            return None
+        try:
+            return json.loads(p.read_text())
+        except json.JSONDecodeError:
+            return None  # a torn write cannot happen (atomic), but recompute rather than fail
+
+    def save(self, split: str, result: dict) -> None:
+        _atomic_text(self.path(split, result["task"]), json.dumps(result))
+
+
+def _atomic_text(path: Path, text: str) -> None:
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w") as fh:
+            fh.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def _return_shard(result: dict) -> dict:
+    return result
+
+
+# ----------------------------------------------------------------------------- driver
+@dataclass
+class SplitResult:
+    rows: list[dict]
+    stats: Counter
+    timing: Counter
+    tasks: int
+    wall_s: float
+
+
+def _task_stream(parallel, config: GenerationConfig, spec: SplitSpec, index: int,
+                 store: ShardStore) -> Iterator[tuple[dict, bool]]:
+    from joblib import delayed
+
+    cached: list[bool] = []
+
+    def jobs():
+        for task in itertools.count():
+            hit = store.load(spec.name, task)
+            cached.append(hit is not None)
+            yield delayed(_return_shard)(hit) if hit is not None else \
+                delayed(run_task)(config, spec, index, task)
+
+    results = parallel(jobs())
+    try:
+        for task, result in enumerate(results):
+            yield result, cached[task]
+    finally:
+        results.close()
+
+
+def generate_split(
+    parallel, config: GenerationConfig, spec: SplitSpec, index: int, store: ShardStore,
+    seen: set[str], excluded_skeletons: set[str], progress: Callable[..., Any] | None = None,
+) -> SplitResult:
+    """Fill one split from the ordered task stream; ``seen`` is updated with its formulas."""
+    rows: list[dict] = []
+    stats: Counter = Counter()
+    timing: Counter = Counter()
+    tasks = 0
+    start = time.perf_counter()
+    bar = progress(total=spec.target, desc=spec.name) if progress and spec.target else None
+    try:
+        if spec.target == 0:
+            return SplitResult(rows, stats, timing, 0, 0.0)
+        stream = _task_stream(parallel, config, spec, index, store)
+        for result, cached in stream:
+            tasks += 1
+            if not cached:
+                store.save(spec.name, result)
+            stats.update(result["stats"])
+            timing.update(result["timing"])
+            items = result["items"]
+            group = 2 if spec.pairs else 1
+            for j in range(0, len(items), group):
+                members = items[j:j + group]
+                canon = [m["formula"] for m in members]
+                if any(c in seen for c in canon) or len(set(canon)) < len(canon):
+                    stats["dropped: duplicate across tasks or splits"] += len(members)
+                    continue
+                if any(m["skeleton"] in excluded_skeletons for m in members):
+                    stats["dropped: skeleton seen in train"] += len(members)
+                    continue
+                room = spec.target - len(rows)
+                members = members[:room]
+                pair_id = len(rows) // 2 if spec.pairs else -1
+                for k, m in enumerate(members):
+                    rows.append({**m, "pair_id": pair_id, "mutant": spec.pairs and k == 1})
+                    seen.add(m["formula"])
+                if bar is not None:
+                    bar.update(len(members))
+                if len(rows) >= spec.target:
+                    break
+            if bar is not None:
+                bar.set_postfix(tried=_si(stats["candidates"]), spot=_si(stats["spot_calls"]),
+                                refresh=False)
+            if len(rows) >= spec.target or tasks >= config.max_tasks_per_split:
+                stream.close()
+                break
+    finally:
+        if bar is not None:
+            bar.close()
+    return SplitResult(rows, stats, timing, tasks, time.perf_counter() - start)
+
+
+def _si(x: float) -> str:
+    for unit, div in (("G", 1e9), ("M", 1e6), ("k", 1e3)):
+        if x >= div:
+            return f"{x / div:.1f}{unit}"
+    return str(int(x))
+
+
+def make_corpus(
+    config: GenerationConfig, output: Path, *, jobs: int = 1, backend: str = "loky",
+    scheduler: str | None = None, resume: bool = False, progress: Callable[..., Any] | None = None,
+    work_dir: Path | None = None,
+) -> dict[str, Any]:
+    """Generate every split and write the corpus atomically; returns the statistics written."""
+    from joblib import Parallel, parallel_config
+
+    domain = get_domain(config.domain)
+    store = ShardStore(work_dir or output.with_name(output.name + ".parts"), config, resume)
+    client = None
+    if backend == "dask":
+        if not scheduler:
+            raise LtlDatagenError("--backend dask needs --scheduler ADDRESS (e.g. tcp://host:8786)")
+        try:
+            from distributed import Client
+        except ImportError:
+            raise LtlDatagenError(
+                "the dask backend needs dask.distributed: pip install 'ltl-datagen[dask]'"
+            ) from None
+        client = Client(scheduler)
+    elif backend != "loky":
+        raise LtlDatagenError(f"unknown backend {backend!r}; choose 'loky' or 'dask'")
+    start = time.perf_counter()
+    seen: set[str] = set()
+    results: dict[str, SplitResult] = {}
+    try:
+        with parallel_config(backend=backend, n_jobs=jobs if backend == "loky" else -1):
+            with Parallel(return_as="generator", pre_dispatch="2*n_jobs") as parallel:
+                specs = config.splits()
+                train_spec = specs[0]
+                results["train"] = generate_split(parallel, config, train_spec, 0, store, seen,
+                                                  set(), progress)
+                train_skeletons = {r["skeleton"] for r in results["train"].rows}
+                for index, spec in enumerate(specs[1:], start=1):
+                    results[spec.name] = generate_split(
+                        parallel, config, spec, index, store, seen, train_skeletons, progress)
+    finally:
+        if client is not None:
+            client.close()
+    rows = _assemble(config, results)
+    stats = _stats(config, results, time.perf_counter() - start, jobs, backend)
+    params = config.to_dict()
+    write_corpus(output, rows, domain, config.hardness.horizon, params=params, stats=stats)
+    shutil.rmtree(store.root, ignore_errors=True)
+    return stats
+
+
+def _assemble(config: GenerationConfig, results: dict[str, SplitResult]) -> list[dict]:
+    train = results["train"].rows
+    rng = np.random.default_rng(np.random.SeedSequence(config.seed, spawn_key=(1_000,)))
+    pick = rng.choice(len(train), size=min(config.n_test, len(train)), replace=False)
+    out: list[dict] = []
+
+    def add(row: dict, split: str, **kw: Any) -> None:
+        out.append({"pair_id": -1, "mutant": False, "source_id": -1, **row, **kw,
+                    "id": len(out), "split": split})
+
+    for row in train:
+        add(row, "train")
+    for j in np.sort(pick):
+        add(train[int(j)], "test-in", source_id=int(j))
+    for name in results:
+        if name != "train":
+            for row in results[name].rows:
+                add(row, name)
+    return out
+
+
+def _stats(config: GenerationConfig, results: dict[str, SplitResult], wall: float, jobs: int,
+           backend: str) -> dict[str, Any]:
+    per_split = {}
+    for name, res in results.items():
+        n = len(res.rows)
+        cands = res.stats.get("candidates", 0)
+        calls = res.stats.get("spot_calls", 0)
+        per_split[name] = {
+            "formulas": n,
+            "tasks": res.tasks,
+            "wall_s": round(res.wall_s, 3),
+            "counters": dict(sorted(res.stats.items())),
+            "cpu_s": {k: round(v, 3) for k, v in sorted(res.timing.items())},
+            "candidates_per_formula": round(cands / n, 1) if n else None,
+            "spot_calls_per_formula": round(calls / n, 2) if n else None,
+        }
+        if n < next(s.target for s in config.splits() if s.name == name):
+            per_split[name]["shortfall"] = True
+    return {
+        "wall_s": round(wall, 3),
+        "jobs": jobs,
+        "backend": backend,
+        "solvability": config.solvability or "none (no check registered for this domain)",
+        "splits": per_split,
+    }

@@ -1,0 +1,74 @@
+"""The hardness filter of DESIGN.md section 3, decided exactly on the minimal DFA.
+
+A formula is rejected if its DFA has one state, it accepts no trace of length T, some constant
+sequence (one valuation repeated T times) is accepted, or its acceptance ratio exceeds
+``max_accept_ratio``. Why 1e-3 and not the paper's 1e-6 by default: at 1e-6 almost every surviving
+formula has the shape "one valuation, then a constant", a narrow and repetitive corpus (measured
+evidence in DESIGN.md section 3). Both thresholds stay one option away.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from .automaton import DFA, compile_formula, domain_propositions
+from .counting import acceptance_ratio, count_table
+from .domains import Domain
+from .formula import Formula
+
+
+@dataclass(frozen=True)
+class HardnessConfig:
+    """Every threshold of the filter; written into the corpus metadata."""
+
+    horizon: int = 15
+    max_accept_ratio: float = 1e-3
+    reject_constant: bool = True
+    min_states: int = 2
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """The outcome of the filter for one canonical formula, with what it computed."""
+
+    formula: Formula
+    dfa: DFA
+    count: int
+    ratio: float
+    reason: str  # "" if accepted, else why it was rejected
+    rows: list[list[int]] | None = None  # count table, reused for uniform trace sampling
+
+    @property
+    def accepted(self) -> bool:
+        return not self.reason
+
+
+def constant_accepted(dfa: DFA, horizon: int, domain: Domain) -> bool:
+    """Whether some valuation repeated ``horizon`` times is accepted."""
+    local = np.unique(dfa.local_valuations(np.arange(1 << domain.k), domain))
+    state = np.zeros(local.shape, dtype=np.int64)
+    for _ in range(horizon):
+        state = dfa.table[state, local]
+    return bool(dfa.accepting[state].any())
+
+
+def judge(formula: Formula, domain: Domain, config: HardnessConfig) -> Verdict:
+    """Compile a canonical formula and apply the filter; cheap checks first."""
+    dfa = compile_formula(formula, domain_propositions(formula, domain))
+    if dfa.n_states < config.min_states:
+        return Verdict(formula, dfa, -1, float("nan"), "trivial automaton")
+    if config.reject_constant and constant_accepted(dfa, config.horizon, domain):
+        return Verdict(formula, dfa, -1, float("nan"), "constant sequence accepted")
+    rows = count_table(dfa, config.horizon, domain.k)
+    count = rows[config.horizon][0]
+    ratio = acceptance_ratio(count, config.horizon, domain.k)
+    if count == 0:
+        return Verdict(formula, dfa, 0, 0.0, "no accepted trace")
+    if ratio > config.max_accept_ratio:
+        return Verdict(formula, dfa, count, ratio, "acceptance ratio too high")
+    return Verdict(formula, dfa, count, ratio, "", rows)

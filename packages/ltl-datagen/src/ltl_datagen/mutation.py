@@ -1,0 +1,113 @@
+"""Diversity by subtree mutation (paper section IV-A, DESIGN.md section 3).
+
+From an accepted formula A, replace a uniformly chosen subtree with a new uniform random tree
+(sized so that B stays inside the split's size range), giving B. B must pass the same hardness
+filter; then ``samples`` accepted traces of A are drawn *exactly uniformly* (from the DP counts)
+and B is rejected if it accepts more than ``max_overlap`` of them. Up to ``tries`` mutants are
+drawn; if none qualifies the caller restarts from a new A.
+
+The authors' code resampled tokens instead of subtrees and sampled A's traces by a biased random
+walk (original-code.md section 2.5); neither is copied.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from .bitparallel import constant_traces, evaluate
+from .counting import sample_accepted
+from .domains import Domain
+from .formula import Formula
+from .hardness import HardnessConfig, Verdict, judge
+from .trees import formulas_to_batch, sample_shapes
+
+
+@dataclass(frozen=True)
+class DiversityConfig:
+    """Knobs of the diversity step; written into the corpus metadata."""
+
+    samples: int = 100
+    max_overlap: float = 0.1
+    tries: int = 30
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def replace_subtree(formula: Formula, index: int, new: Formula) -> Formula:
+    """``formula`` with its pre-order node ``index`` replaced by ``new``."""
+    if index == 0:
+        return new
+    offset = 1
+    kids = list(formula.children)
+    for j, child in enumerate(kids):
+        size = child.size
+        if index < offset + size:
+            kids[j] = replace_subtree(child, index - offset, new)
+            return Formula(formula.op, tuple(kids), formula.name)
+        offset += size
+    raise IndexError(f"node {index} is outside a formula of size {formula.size}")
+
+
+def random_mutants(
+    formula: Formula, count: int, size_range: tuple[int, int], domain: Domain,
+    rng: np.random.Generator,
+) -> list[Formula]:
+    """``count`` raw (not canonicalised) mutants whose sizes stay within ``size_range``."""
+    lo, hi = size_range
+    nodes = list(formula.walk())
+    n = len(nodes)
+    out = []
+    for _ in range(count):
+        i = int(rng.integers(n))
+        rest = n - nodes[i].size
+        s_lo, s_hi = max(1, lo - rest), hi - rest
+        if s_hi < s_lo:  # the formula itself is outside the range; mutate the whole tree
+            i, rest, s_lo, s_hi = 0, 0, lo, hi
+        size = int(rng.integers(s_lo, s_hi + 1))
+        sub = sample_shapes(size, 1, domain, rng).to_formula(0, domain)
+        out.append(replace_subtree(formula, i, sub))
+    return out
+
+
+def overlap(a: Verdict, b: Verdict, domain: Domain, samples: int, seed: int) -> float:
+    """Share of ``samples`` uniform accepted traces of A that B also accepts."""
+    horizon = len(a.rows) - 1 if a.rows else 0
+    traces = sample_accepted(a.dfa, horizon, domain, samples, seed, rows=a.rows)
+    final = b.dfa.run(b.dfa.local_valuations(traces, domain))
+    return float(b.dfa.accepting[final].mean())
+
+
+def find_partner(
+    a: Verdict, size_range: tuple[int, int], domain: Domain, hardness: HardnessConfig,
+    diversity: DiversityConfig, rng: np.random.Generator, seen: set[str],
+    stats: dict[str, int],
+) -> Verdict | None:
+    """A mutant B of A that is hard and diverse, or None after ``diversity.tries`` mutants."""
+    raw = random_mutants(a.formula, diversity.tries, size_range, domain, rng)
+    if hardness.reject_constant:
+        consts = constant_traces(domain, hardness.horizon)
+        keep = ~evaluate(formulas_to_batch(raw, domain), consts, hardness.horizon, domain).any(1)
+    else:
+        keep = np.ones(len(raw), dtype=bool)
+    trace_seed = int(rng.integers(2**63))
+    stats["mutants"] = stats.get("mutants", 0) + len(raw)
+    lo, hi = size_range
+    for f_raw, ok in zip(raw, keep):
+        if not ok:
+            continue
+        b = f_raw.canonicalize()
+        canon = b.canonical
+        if canon == a.formula.canonical or canon in seen or not lo <= b.size <= hi:
+            continue
+        stats["spot_calls"] = stats.get("spot_calls", 0) + 1
+        vb = judge(b, domain, hardness)
+        if not vb.accepted:
+            continue
+        if overlap(a, vb, domain, diversity.samples, trace_seed) > diversity.max_overlap:
+            stats["not_diverse"] = stats.get("not_diverse", 0) + 1
+            continue
+        return vb
+    return None

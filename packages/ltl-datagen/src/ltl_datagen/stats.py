@@ -1,0 +1,93 @@
+"""Corpus statistics: the paper's formula table, acceptance ratios, and the best blind agent.
+
+"Best formula-blind agent": the largest share of a split's formulas that one single trace
+satisfies. An agent that ignores the formula can do no better than always emitting that trace, so
+this bounds what a "no language" baseline can score. It is searched over every constant sequence
+and over accepted traces sampled uniformly from the split's own formulas (a trace accepted by one
+formula is the natural candidate to be accepted by many).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .counting import sample_accepted
+from .corpus import Corpus
+
+
+@dataclass
+class SplitStats:
+    split: str
+    n: int
+    propositions: tuple[float, float]
+    elements: tuple[float, float]
+    depth: tuple[float, float]
+    dfa_states: tuple[float, float]
+    ratio_quantiles: dict[str, float]
+    blind_share: float
+    blind_trace: list[int]
+    probes: int
+
+
+def _mean_sd(x: np.ndarray) -> tuple[float, float]:
+    return (float(x.mean()), float(x.std())) if x.size else (float("nan"), float("nan"))
+
+
+def split_stats(corpus: Corpus, split: str, probe_formulas: int = 500, seed: int = 0) -> SplitStats:
+    """Statistics of one split; ``probe_formulas`` formulas each contribute 2 sampled traces."""
+    idx = corpus.split_indices(split)
+    t = corpus.table.take(idx)
+    col = lambda name: np.asarray(t.column(name).to_numpy(zero_copy_only=False), dtype=float)
+    ratios = col("accept_ratio")
+    records = list(corpus.records(split))
+    domain, horizon = corpus.domain, corpus.horizon
+    rng = np.random.default_rng(seed)
+    probes = [np.repeat(np.arange(1 << domain.k)[:, None], horizon, axis=1)]
+    chosen = rng.choice(len(records), size=min(probe_formulas, len(records)), replace=False)
+    for j in chosen:
+        r = records[int(j)]
+        if r.accepted_count > 0:
+            probes.append(sample_accepted(r.dfa, horizon, domain, 2, int(rng.integers(2**63))))
+    traces = np.concatenate(probes)
+    hits = np.zeros(len(traces), dtype=np.int64)
+    for r in records:
+        final = r.dfa.run(r.dfa.local_valuations(traces, domain))
+        hits += r.dfa.accepting[final]
+    best = int(hits.argmax())
+    q = [0.0, 0.1, 0.5, 0.9, 1.0]
+    return SplitStats(
+        split=split, n=len(records),
+        propositions=_mean_sd(col("propositions")), elements=_mean_sd(col("elements")),
+        depth=_mean_sd(col("depth")), dfa_states=_mean_sd(col("dfa_states")),
+        ratio_quantiles={f"q{int(p * 100)}": float(np.quantile(ratios, p)) for p in q},
+        blind_share=float(hits[best] / len(records)), blind_trace=traces[best].tolist(),
+        probes=len(traces),
+    )
+
+
+def format_table(rows: list[SplitStats], domain_props: tuple[str, ...]) -> str:
+    """The paper's table layout plus ratio quantiles and the blind-agent bound."""
+    head = (f"{'split':<12}{'n':>7}  {'symbols':>12}  {'tree nodes':>13}  {'tree depth':>12}  "
+            f"{'DFA states':>12}")
+    lines = [head, "-" * len(head)]
+    pm = lambda m: f"{m[0]:5.2f} ± {m[1]:4.2f}"
+    for s in rows:
+        lines.append(f"{s.split:<12}{s.n:>7}  {pm(s.propositions):>12}  {pm(s.elements):>13}  "
+                     f"{pm(s.depth):>12}  {pm(s.dfa_states):>12}")
+    lines += ["", "acceptance ratio (accepted traces / all traces of the horizon):",
+              f"{'split':<12}" + "".join(f"{k:>11}" for k in rows[0].ratio_quantiles)]
+    for s in rows:
+        lines.append(f"{s.split:<12}" + "".join(f"{v:11.3g}" for v in s.ratio_quantiles.values()))
+    lines += ["", "best formula-blind agent (largest share of a split solved by one trace):"]
+    for s in rows:
+        trace = " ".join(_valuation_str(v, domain_props) for v in s.blind_trace)
+        lines.append(f"{s.split:<12}{s.blind_share:7.3f}  over {s.probes} probe traces;  "
+                     f"best: {trace}")
+    return "\n".join(lines)
+
+
+def _valuation_str(v: int, props: tuple[str, ...]) -> str:
+    true = [p for i, p in enumerate(props) if (v >> i) & 1]
+    return "{" + ",".join(true) + "}"
