@@ -1,0 +1,141 @@
+"""Every hyper-parameter of a run, in one dataclass saved next to its checkpoints.
+
+Defaults are the paper's settings (section V, "Hyper-parameters") except where DESIGN.md section 6
+improves on the authors' code: many environments per update instead of one, a real curriculum, and
+full back-propagation through each episode.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from .errors import ConfigError
+
+#: The four agents of the paper's results table; the CLI's ``--model`` choices.
+MODELS: tuple[str, ...] = ("ours", "no-structure", "no-language", "no-time")
+
+
+@dataclass
+class A2CConfig:
+    """Configuration of one training run (``ltl-agent train``)."""
+
+    # -- what to train
+    model: str = "ours"
+    """ours | no-structure (formula tokens -> 32-d RNN embedding) | no-language (formula-blind
+    recurrent A2C; the paper's "no structure, no language") | no-time (tree of feed-forward nets)."""
+    seed: int = 1
+    """Seeds torch, numpy and every environment reset."""
+    # -- network (paper: hidden 64; 1 GRU layer Symbol, 2 Craft; 32-d messages as the code)
+    hidden: int = 64
+    layers: int = 0
+    """GRU layers per sub-network; 0 = the paper's choice for the domain (Symbol 1, Craft 2)."""
+    message: int = 32
+    """Size of the up (child -> parent) and down (parent -> child) messages."""
+    embedding: int = 32
+    """Formula embedding size of the no-structure baseline (paper: 32)."""
+    craft_features: int = 64
+    """Output size of the co-trained Craft CNN shared by all nodes."""
+    # -- A2C (paper: RMSprop, entropy 0.1, gamma 0.9; code: GAE 0.95, value 0.5, clip 0.5)
+    num_envs: int = 256
+    rollout_steps: int = 15
+    total_env_steps: int = 5_000_000
+    lr: float = 1e-3
+    lr_decay_at: float = 0.75
+    """Fraction of training after which the learning rate drops once by ``lr_decay`` (as the
+    authors' single MultiStepLR milestone)."""
+    lr_decay: float = 0.1
+    rmsprop_alpha: float = 0.99
+    rmsprop_eps: float = 1e-5
+    gamma: float = 0.9
+    gae_lambda: float = 0.95
+    entropy_coef: float = 0.1
+    value_coef: float = 0.5
+    max_grad_norm: float = 0.5
+    # -- curriculum (short -> long formulas through the env's set_max_elements)
+    curriculum: bool = True
+    curriculum_start: int = 0
+    """Initial element limit; 0 = the smallest formula size in the train split."""
+    curriculum_step: int = 1
+    curriculum_threshold: float = 0.6
+    """Raise the limit when the train success rate over the last window reaches this..."""
+    curriculum_window: int = 20
+    """...window in updates, counted since the last raise..."""
+    curriculum_patience: int = 200
+    """...or after this many updates at one limit, whatever the success (so it never stalls)."""
+    # -- bookkeeping
+    log_interval: int = 10
+    eval_interval: int = 200
+    eval_max_formulas: int = 512
+    """Formulas per test split in the periodic evaluation during training (0 = all)."""
+    checkpoint_interval: int = 100
+    threads: int = 2
+    selection: str = "uniform"
+    extra: dict[str, Any] = field(default_factory=dict)
+    """Free-form notes saved with the run (e.g. the corpus path)."""
+
+    def validate(self) -> A2CConfig:
+        """Raise :class:`ConfigError` for values that cannot work; return self."""
+        if self.model not in MODELS:
+            raise ConfigError(f"unknown model {self.model!r}; choose one of {', '.join(MODELS)}")
+        for name in ("hidden", "message", "embedding", "num_envs", "rollout_steps", "threads"):
+            if getattr(self, name) <= 0:
+                raise ConfigError(f"{name} must be positive, got {getattr(self, name)}")
+        if self.layers < 0:
+            raise ConfigError(f"layers must be >= 0 (0 = domain default), got {self.layers}")
+        if not 0.0 <= self.gamma <= 1.0 or not 0.0 <= self.gae_lambda <= 1.0:
+            raise ConfigError("gamma and gae_lambda must lie in [0, 1]")
+        if self.selection not in ("uniform", "sequential"):
+            raise ConfigError(f"selection must be uniform or sequential, got {self.selection!r}")
+        return self
+
+    def resolved(self, domain: str) -> A2CConfig:
+        """A copy with domain-dependent defaults filled in (layers)."""
+        layers = self.layers or (2 if domain == "craft" else 1)
+        return dataclasses.replace(self, layers=layers)
+
+    @property
+    def updates(self) -> int:
+        """Number of gradient updates that ``total_env_steps`` buys."""
+        return max(1, self.total_env_steps // (self.num_envs * self.rollout_steps))
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> A2CConfig:
+        names = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(data) - names)
+        if unknown:
+            raise ConfigError(f"unknown config keys {unknown}; was this written by a newer version?")
+        return cls(**data).validate()
+
+    def save(self, path: Path) -> None:
+        path.write_text(json.dumps(self.to_dict(), indent=2) + "\n")
+
+    @classmethod
+    def load(cls, path: Path) -> A2CConfig:
+        return cls.from_dict(json.loads(path.read_text()))
+
+
+def field_help() -> dict[str, str]:
+    """One-line help per field, taken from the docstrings under each field (for the CLI)."""
+    import ast
+    import inspect
+
+    src = inspect.getsource(A2CConfig)
+    tree = ast.parse(src)
+    out: dict[str, str] = {}
+    body = tree.body[0].body  # type: ignore[attr-defined]
+    for prev, node in zip(body, body[1:]):
+        if (
+            isinstance(prev, ast.AnnAssign)
+            and isinstance(node, ast.Expr)
+            and isinstance(node.value, ast.Constant)
+            and isinstance(node.value.value, str)
+        ):
+            out[prev.target.id] = " ".join(node.value.value.split())  # type: ignore[attr-defined]
+    return out

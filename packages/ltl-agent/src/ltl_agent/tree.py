@@ -1,0 +1,383 @@
+"""The compositional network of the paper's Fig. 2, evaluated for a whole batch of formulas at once.
+
+One sub-network per operator and per proposition type, shared by every node of that type in every
+formula. At each time step every node reads
+
+* the co-trained observation features (the same for all nodes of one environment),
+* the *down* message its parent emitted at the previous step (zeros for the root), and
+* the *up* messages its children emitted at this step (so a step runs bottom-up),
+
+updates its own recurrent state, and emits new up/down messages through one linear layer. The
+root's top-layer state feeds the actor and critic.
+
+Batching (DESIGN.md section 6): a :class:`TreePlan` sorts the live nodes of all environments by
+(height, kind). Nodes of one height only depend on lower heights, and nodes of one kind share
+weights, so each (height, kind) group is ONE sub-network call on gathered inputs; outputs stay in
+that sorted order, which is where the next group (or the next step) gathers them from. There is no
+Python loop over environments or nodes, only over the (few dozen) groups.
+
+:class:`ReferenceTree` evaluates the same modules one node of one formula at a time, in the most
+direct way; the tests check that both give the same outputs and gradients, and the benchmark
+reports the speed ratio.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+from torch import nn
+
+from .errors import UnsupportedOperatorError
+
+#: Operators the model has sub-networks for: exactly those the formula generator produces.
+OPERATOR_ARITY: dict[str, int] = {"!": 1, "X": 1, "F": 1, "G": 1, "&": 2, "|": 2, "U": 2}
+
+
+class NodeNet(nn.Module):
+    """The sub-network of one node type: a GRU stack (or, for "no time", a feed-forward stack).
+
+    ``in = features + message (down from the parent) + arity * message (up from the children)``.
+    One linear layer on the flattened state of all layers makes both outgoing messages, as the
+    authors' ``out_linear`` (original-code.md section 6.1), split into its up and down halves.
+    """
+
+    def __init__(
+        self, features: int, arity: int, hidden: int, layers: int, message: int, recurrent: bool
+    ) -> None:
+        super().__init__()
+        self.arity = arity
+        self.recurrent = recurrent
+        self.hidden = hidden
+        self.layers = layers
+        in_size = features + message * (1 + arity)
+        sizes = [in_size] + [hidden] * (layers - 1)
+        if recurrent:
+            self.cells = nn.ModuleList(nn.GRUCell(s, hidden) for s in sizes)
+            for cell in self.cells:
+                nn.init.orthogonal_(cell.weight_ih)
+                nn.init.orthogonal_(cell.weight_hh)
+                nn.init.zeros_(cell.bias_ih)
+                nn.init.zeros_(cell.bias_hh)
+        else:
+            self.cells = nn.ModuleList(nn.Linear(s, hidden) for s in sizes)
+        self.out = nn.Linear(hidden * layers, 2 * message)
+        self.message = message
+
+    def forward(self, x: torch.Tensor, h_prev: torch.Tensor) -> tuple[torch.Tensor, ...]:
+        """``x`` (B, in), ``h_prev`` (B, layers, hidden) -> (h (B, layers, hidden), up, down)."""
+        states = []
+        inp = x
+        for layer, cell in enumerate(self.cells):
+            if self.recurrent:
+                inp = cell(inp, h_prev[:, layer])
+            else:
+                inp = torch.tanh(cell(inp))
+            states.append(inp)
+        h = torch.stack(states, dim=1)
+        up, down = self.out(h.reshape(h.shape[0], -1)).split(self.message, dim=1)
+        return h, up, down
+
+
+@dataclass
+class TreePlan:
+    """Index arrays that schedule one time step of a batch of trees (see module docstring).
+
+    Positions refer to the live nodes sorted by (height, module); ``pad`` (= number of live nodes)
+    is the position of an all-zero row appended to every state tensor.
+    """
+
+    n_envs: int
+    max_nodes: int
+    groups: list[tuple[int, int, int, int]]
+    """(start, end, module, height) of each group, in sorted order."""
+    env: torch.Tensor
+    """(n,) environment of each sorted node: gathers its observation features."""
+    children: torch.Tensor
+    """(n, 2) sorted positions of each node's children (0 where absent; never read)."""
+    prev_self: torch.Tensor
+    """(n,) position of the same node in the previous step's state (pad at an episode start)."""
+    prev_parent: torch.Tensor
+    """(n,) position of the node's parent in the previous step's state (pad for roots/starts)."""
+    root: torch.Tensor
+    """(N,) sorted position of each environment's root."""
+    slot_pos: np.ndarray
+    """(N * max_nodes,) sorted position of every slot (pad where empty); the next plan reads it."""
+
+    @property
+    def pad(self) -> int:
+        return int(self.env.shape[0])
+
+
+def node_heights(children: np.ndarray, valid: np.ndarray) -> np.ndarray:
+    """Height of every node (leaves 0) for a batch of pre-order trees, vectorised over the batch."""
+    n, m = valid.shape
+    height = np.zeros((n, m), dtype=np.int64)
+    has = children >= 0
+    safe = np.where(has, children, 0).astype(np.int64)
+    for _ in range(m):
+        ch = np.take_along_axis(height, safe.reshape(n, m * 2), axis=1)
+        ch = np.where(has.reshape(n, m * 2), ch, -1).reshape(n, m, 2)
+        new = np.where(valid, ch.max(axis=2) + 1, 0)
+        if np.array_equal(new, height):
+            break
+        height = new
+    return height
+
+
+def make_plan(
+    kinds: np.ndarray,
+    children: np.ndarray,
+    mask: np.ndarray,
+    kind_to_module: np.ndarray,
+    module_arity: np.ndarray,
+    kind_names: Sequence[str],
+    prev: TreePlan | None,
+    episode_start: np.ndarray,
+) -> TreePlan:
+    """Schedule one step for observation arrays ``kinds``/``children``/``mask`` (N, M[, 2]).
+
+    ``episode_start[i]`` says environment ``i`` begins a new episode (maybe a new formula), so its
+    nodes start from zero state instead of reading ``prev``.
+    """
+    kinds = np.asarray(kinds, dtype=np.int64)
+    children = np.asarray(children, dtype=np.int64)
+    n_envs, m = kinds.shape
+    valid = (np.asarray(mask) != 0) & (kinds > 0)
+    if not valid[:, 0].all():
+        bad = int(np.flatnonzero(~valid[:, 0])[0])
+        raise UnsupportedOperatorError(f"environment {bad}: observation has an empty formula tree")
+    flat_kinds = kinds.reshape(-1)
+    flat_valid = valid.reshape(-1)
+    live = np.flatnonzero(flat_valid)
+    module = np.full(flat_kinds.shape, -1, dtype=np.int64)
+    lk = flat_kinds[live]
+    known = lk < len(kind_to_module)
+    unsupported = ~known | (kind_to_module[np.where(known, lk, 0)] < 0)
+    if unsupported.any():
+        bad = int(lk[unsupported][0])
+        name = kind_names[bad] if bad < len(kind_names) else f"#{bad}"
+        raise UnsupportedOperatorError(
+            f"the formula uses {name!r}, for which the model has no sub-network (it has: "
+            f"{', '.join(n for n, k in zip(kind_names, kind_to_module) if k >= 0)}); "
+            "rewrite the formula with ! & | X F G U"
+        )
+    module[live] = kind_to_module[lk]
+    arity = (children >= 0).sum(axis=2).reshape(-1)
+    if (arity[live] != module_arity[module[live]]).any():
+        raise UnsupportedOperatorError("a formula tree node has the wrong number of children")
+
+    height = node_heights(children, valid).reshape(-1)
+    n_mod = int(module_arity.shape[0])
+    key = height[live] * n_mod + module[live]
+    order_idx = np.argsort(key, kind="stable")
+    order = live[order_idx]
+    skey = key[order_idx]
+    n = order.shape[0]
+    slot_pos = np.full(n_envs * m, n, dtype=np.int64)
+    slot_pos[order] = np.arange(n)
+
+    cuts = np.flatnonzero(np.diff(skey)) + 1
+    starts = np.concatenate([[0], cuts])
+    ends = np.concatenate([cuts, [n]])
+    groups = [
+        (int(s), int(e), int(skey[s] % n_mod), int(skey[s] // n_mod)) for s, e in zip(starts, ends)
+    ]
+
+    env = order // m
+    base = (env * m)[:, None]
+    ch = children.reshape(-1, 2)[order]
+    child_pos = np.where(ch >= 0, slot_pos[base + np.maximum(ch, 0)], 0)
+
+    # parent slot of every slot (-1 for roots and empty slots)
+    parent = np.full((n_envs, m), -1, dtype=np.int64)
+    rows = np.repeat(np.arange(n_envs)[:, None], m, axis=1)
+    cols = np.repeat(np.arange(m)[None, :], n_envs, axis=0)
+    for j in range(2):
+        c = children[:, :, j]
+        ok = (c >= 0) & valid
+        parent[rows[ok], c[ok]] = cols[ok]
+    flat_parent = parent.reshape(-1)[order]
+
+    if prev is None:
+        prev_pad = 0
+        prev_self = np.zeros(n, dtype=np.int64)
+        prev_parent = np.zeros(n, dtype=np.int64)
+    else:
+        prev_pad = prev.pad
+        fresh = np.asarray(episode_start, dtype=bool)[env]
+        prev_self = np.where(fresh, prev_pad, prev.slot_pos[order])
+        has_parent = (flat_parent >= 0) & ~fresh
+        prev_parent = np.where(
+            has_parent, prev.slot_pos[env * m + np.maximum(flat_parent, 0)], prev_pad
+        )
+    root = slot_pos[np.arange(n_envs) * m]
+
+    def t(a: np.ndarray) -> torch.Tensor:
+        return torch.from_numpy(np.ascontiguousarray(a, dtype=np.int64))
+
+    return TreePlan(
+        n_envs=n_envs, max_nodes=m, groups=groups, env=t(env), children=t(child_pos),
+        prev_self=t(prev_self), prev_parent=t(prev_parent), root=t(root), slot_pos=slot_pos,
+    )
+
+
+@dataclass
+class TreeState:
+    """Recurrent state of a batch of trees after one step, in that step's sorted order."""
+
+    hidden: torch.Tensor
+    """(n + 1, layers, hidden): every live node's state, plus a zero pad row."""
+    down: torch.Tensor
+    """(n + 1, message): every live node's message to its children at the next step, plus pad."""
+    plan: TreePlan
+
+    def detach(self) -> TreeState:
+        return TreeState(self.hidden.detach(), self.down.detach(), self.plan)
+
+
+class TreeNetwork(nn.Module):
+    """All sub-networks of the compositional model plus the batched evaluation of trees."""
+
+    def __init__(
+        self,
+        vocabulary: dict[str, int],
+        propositions: Sequence[str],
+        features: int,
+        hidden: int,
+        layers: int,
+        message: int,
+        recurrent: bool = True,
+    ) -> None:
+        super().__init__()
+        self.vocabulary = dict(vocabulary)
+        self.hidden = hidden
+        self.layers = layers
+        self.message = message
+        self.recurrent = recurrent
+        names = [*OPERATOR_ARITY, *propositions]
+        missing = [p for p in names if p not in vocabulary]
+        if missing:
+            raise UnsupportedOperatorError(f"vocabulary lacks node kinds {missing}")
+        self.module_names = names
+        self.nets = nn.ModuleDict()
+        for name in names:
+            arity = OPERATOR_ARITY.get(name, 0)
+            self.nets[_key(name)] = NodeNet(features, arity, hidden, layers, message, recurrent)
+        size = max(vocabulary.values()) + 1
+        kind_to_module = np.full(size, -1, dtype=np.int64)
+        kind_names = ["<pad>"] * size
+        for name, kid in vocabulary.items():
+            kind_names[kid] = name
+        for i, name in enumerate(names):
+            kind_to_module[vocabulary[name]] = i
+        self.kind_to_module = kind_to_module
+        self.kind_names = kind_names
+        self.module_arity = np.array([OPERATOR_ARITY.get(n, 0) for n in names], dtype=np.int64)
+        self._net_list = [self.nets[_key(n)] for n in names]
+
+    def plan(
+        self,
+        kinds: np.ndarray,
+        children: np.ndarray,
+        mask: np.ndarray,
+        prev: TreeState | None,
+        episode_start: np.ndarray,
+    ) -> TreePlan:
+        return make_plan(
+            kinds, children, mask, self.kind_to_module, self.module_arity, self.kind_names,
+            None if prev is None else prev.plan, episode_start,
+        )
+
+    def forward(
+        self, features: torch.Tensor, plan: TreePlan, prev: TreeState | None
+    ) -> tuple[torch.Tensor, TreeState]:
+        """One time step: ``features`` (N, F) -> root states (N, hidden) and the new state."""
+        n = plan.pad
+        x_obs = features.index_select(0, plan.env)
+        if prev is None or not self.recurrent:
+            h_prev = features.new_zeros(n, self.layers, self.hidden)
+        else:
+            h_prev = prev.hidden.index_select(0, plan.prev_self)
+        if prev is None or not self.recurrent:
+            d_in = features.new_zeros(n, self.message)
+        else:
+            d_in = prev.down.index_select(0, plan.prev_parent)
+        hs: list[torch.Tensor] = []
+        ups: list[torch.Tensor] = []
+        downs: list[torch.Tensor] = []
+        up_done: torch.Tensor | None = None
+        level_start, level = 0, 0
+        for start, end, mod, height in plan.groups:
+            net = self._net_list[mod]
+            if height != level:
+                level, level_start = height, start
+                up_done = torch.cat(ups, 0)
+            parts = [x_obs[start:end], d_in[start:end]]
+            if net.arity:
+                assert up_done is not None and level_start <= start
+                idx = plan.children[start:end, : net.arity].reshape(-1)
+                parts.append(up_done.index_select(0, idx).reshape(end - start, -1))
+            h, up, down = net(torch.cat(parts, 1), h_prev[start:end])
+            hs.append(h)
+            ups.append(up)
+            downs.append(down)
+        hidden = torch.cat([*hs, features.new_zeros(1, self.layers, self.hidden)], 0)
+        down_all = torch.cat([*downs, features.new_zeros(1, self.message)], 0)
+        root = hidden.index_select(0, plan.root)[:, -1]
+        return root, TreeState(hidden, down_all, plan)
+
+
+def _key(name: str) -> str:
+    """ModuleDict keys may not contain '.', and should be readable in checkpoints."""
+    return {"!": "not", "&": "and", "|": "or"}.get(name, name)
+
+
+class ReferenceTree:
+    """The same model evaluated the plain way: per formula, per node, batch size one.
+
+    Used as the ground truth of the batched :class:`TreeNetwork` in tests and as the "unbatched"
+    column of the benchmark. State is a per-environment dict ``node -> (h, down)``.
+    """
+
+    def __init__(self, net: TreeNetwork) -> None:
+        self.net = net
+
+    def step(
+        self,
+        features: torch.Tensor,
+        kinds: np.ndarray,
+        children: np.ndarray,
+        mask: np.ndarray,
+        state: list[dict[int, tuple[torch.Tensor, torch.Tensor]]] | None,
+        episode_start: np.ndarray,
+    ) -> tuple[torch.Tensor, list[dict[int, tuple[torch.Tensor, torch.Tensor]]]]:
+        net = self.net
+        roots = []
+        new_state = []
+        for e in range(kinds.shape[0]):
+            old = {} if state is None or episode_start[e] else state[e]
+            live = [i for i in range(kinds.shape[1]) if mask[e, i] and kinds[e, i] > 0]
+            parent = {int(c): i for i in live for c in children[e, i] if c >= 0}
+            out: dict[int, tuple[torch.Tensor, torch.Tensor, torch.Tensor]] = {}
+            for i in reversed(live):  # children have larger indices than parents
+                mod = int(net.kind_to_module[kinds[e, i]])
+                if mod < 0:
+                    raise UnsupportedOperatorError(
+                        f"the formula uses {net.kind_names[kinds[e, i]]!r}, which has no sub-network"
+                    )
+                sub = net._net_list[mod]
+                zeros_h = features.new_zeros(1, net.layers, net.hidden)
+                zeros_m = features.new_zeros(1, net.message)
+                h_prev = old[i][0] if (i in old and net.recurrent) else zeros_h
+                p = parent.get(i)
+                d_in = old[p][1] if (p is not None and p in old and net.recurrent) else zeros_m
+                parts = [features[e : e + 1], d_in]
+                parts += [out[int(c)][1] for c in children[e, i][: sub.arity]]
+                h, up, down = sub(torch.cat(parts, 1), h_prev)
+                out[i] = (h, up, down)
+            roots.append(out[0][0][:, -1])
+            new_state.append({i: (v[0], v[2]) for i, v in out.items()})
+        return torch.cat(roots, 0), new_state

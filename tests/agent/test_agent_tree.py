@@ -1,0 +1,139 @@
+"""The batched tree network equals the per-formula, per-node reference, and mirrors Spot's parse."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+from agent_helpers import MIXED, VOCAB, small_config, symbol_spec, tree_obs
+from ltl_datagen import parse
+
+from ltl_agent.errors import UnsupportedOperatorError
+from ltl_agent.models import build_agent
+from ltl_agent.tree import ReferenceTree, make_plan, node_heights
+
+
+def _run(agent, batched: bool, steps: list[tuple[list[str], np.ndarray]], feats: list[torch.Tensor]):
+    """Root states for a sequence of steps; formulas may change where ``start`` is set."""
+    ref = ReferenceTree(agent.tree)
+    state = None
+    roots = []
+    for (formulas, start), f in zip(steps, feats):
+        obs = tree_obs(formulas)
+        if batched:
+            plan = agent.tree.plan(
+                obs["formula_kinds"], obs["formula_children"], obs["formula_mask"], state, start
+            )
+            root, state = agent.tree(f, plan, state)
+        else:
+            root, state = ref.step(
+                f, obs["formula_kinds"], obs["formula_children"], obs["formula_mask"], state, start
+            )
+        roots.append(root)
+    return torch.stack(roots)
+
+
+@pytest.mark.parametrize("model,layers", [("ours", 1), ("ours", 2), ("no-time", 1)])
+def test_batched_tree_matches_reference_outputs_and_gradients(model, layers):
+    torch.manual_seed(0)
+    agent = build_agent(symbol_spec(), small_config(model=model, layers=layers))
+    n = len(MIXED)
+    rng = np.random.default_rng(0)
+    steps = []
+    formulas = list(MIXED)
+    for t in range(5):
+        start = np.ones(n, bool) if t == 0 else rng.random(n) < 0.3
+        formulas = [
+            MIXED[(i + t) % n] if s and t else f for i, (f, s) in enumerate(zip(formulas, start))
+        ]
+        steps.append((list(formulas), start))
+    feats = [torch.randn(n, 5) for _ in steps]
+
+    out_b = _run(agent, True, steps, feats)
+    grads_b = torch.autograd.grad(out_b.square().sum(), list(agent.tree.parameters()),
+                                  allow_unused=True)
+    out_r = _run(agent, False, steps, feats)
+    grads_r = torch.autograd.grad(out_r.square().sum(), list(agent.tree.parameters()),
+                                  allow_unused=True)
+    torch.testing.assert_close(out_b, out_r, rtol=1e-5, atol=1e-6)
+    used = 0
+    for gb, gr in zip(grads_b, grads_r):
+        assert (gb is None) == (gr is None)
+        if gb is not None:
+            torch.testing.assert_close(gb, gr, rtol=1e-4, atol=1e-6)
+            used += 1
+    assert used > 10  # most sub-networks took part
+
+
+def test_state_carries_over_time_only_in_recurrent_model():
+    torch.manual_seed(0)
+    obs = tree_obs(["F a", "a U b"])
+    for model, expect_change in (("ours", True), ("no-time", False)):
+        agent = build_agent(symbol_spec(), small_config(model=model))
+        f = torch.ones(2, 5)
+        plan = agent.tree.plan(obs["formula_kinds"], obs["formula_children"], obs["formula_mask"],
+                               None, np.ones(2, bool))
+        r1, s = agent.tree(f, plan, None)
+        plan2 = agent.tree.plan(obs["formula_kinds"], obs["formula_children"],
+                                obs["formula_mask"], s, np.zeros(2, bool))
+        r2, _ = agent.tree(f, plan2, s)
+        assert (not torch.allclose(r1, r2)) == expect_change
+
+
+def test_network_tree_is_spots_parse():
+    """The groups the network runs are the formula's own nodes: kinds and child links of the
+    parse that also defines the automaton (Spot's operand order, n-ary & as left-deep chain)."""
+    text = "G(a | b) & (c U d) & F e"
+    f = parse(text)
+    import spot
+
+    sf = spot.formula(text)
+    assert sf.kind() == spot.op_And and [str(c) for c in sf] == [
+        str(c.to_spot()) for c in _chain(f, "&")
+    ]
+    obs = tree_obs([text])
+    kinds, children = f.tree_arrays(VOCAB)
+    names = {v: k for k, v in VOCAB.items()}
+    n = len(kinds)
+    assert [names[k] for k in obs["formula_kinds"][0, :n]] == [
+        (x.name if x.is_ap else x.op) for x in f.walk()
+    ]
+    agent = build_agent(symbol_spec(), small_config())
+    plan = agent.tree.plan(obs["formula_kinds"], obs["formula_children"], obs["formula_mask"],
+                           None, np.ones(1, bool))
+    # every node appears once, in a group of its own kind, above all of its children
+    pos_of = plan.slot_pos[:n]
+    assert sorted(pos_of) == list(range(n))
+    heights = node_heights(children[None].astype(np.int64), np.ones((1, n), bool))[0]
+    for start, end, mod, height in plan.groups:
+        for p in range(start, end):
+            slot = int(np.flatnonzero(pos_of == p)[0])
+            assert agent.tree.module_names[mod] == names[kinds[slot]]
+            assert heights[slot] == height
+            for j, c in enumerate(children[slot]):
+                if c >= 0:
+                    assert plan.children[p, j] == pos_of[c] < start
+
+
+def _chain(f, op):
+    out, stack = [], [f]
+    while stack:
+        x = stack.pop()
+        if x.op == op:
+            stack.extend(reversed(x.children))
+        else:
+            out.append(x)
+    return out
+
+
+@pytest.mark.parametrize("text,op", [("a R b", "R"), ("a -> F b", "->"), ("G(a <-> b)", "<->")])
+def test_operator_without_subnetwork_is_a_clear_error(text, op):
+    agent = build_agent(symbol_spec(), small_config())
+    obs = tree_obs(["F a", text])
+    with pytest.raises(UnsupportedOperatorError, match=f"'{op}'.*no sub-network"):
+        make_plan(obs["formula_kinds"], obs["formula_children"], obs["formula_mask"],
+                  agent.tree.kind_to_module, agent.tree.module_arity, agent.tree.kind_names,
+                  None, np.ones(2, bool))
+    flat = build_agent(symbol_spec(), small_config(model="no-structure"))
+    with pytest.raises(UnsupportedOperatorError, match=f"'{op}'"):
+        flat(dict(obs, valuation=np.zeros((2, 5), np.int8)), None, np.ones(2, bool))
