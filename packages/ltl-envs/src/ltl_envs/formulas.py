@@ -1,0 +1,197 @@
+"""The formulas of one corpus split as the arrays a batched step indexes.
+
+A :class:`FormulaBank` holds, for every formula of a split, its tree (padded pre-order arrays, the
+observation the agent reads) and its DFA. All DFAs live in one flat transition array so that a batch
+of environments running *different* formulas advances with one gather:
+``next = table[row_base[f] + (state << bits[f]) + local_valuation]``.
+
+A table's width depends on the formula's own propositions (DESIGN.md section 5), so each formula has
+its own ``bits[f]``; a step first maps the environment's valuation over the whole alphabet to the
+formula's local valuation (``gather``). For a small alphabet (Symbol: 5 propositions) every table
+is instead expanded to the whole alphabet once, and the step skips the gather.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+
+import numpy as np
+
+from ltl_datagen.automaton import DFA
+from ltl_datagen.corpus import Corpus, tree_from_arrays
+from ltl_datagen.formula import Formula
+
+from .errors import SelectionError
+
+#: Bit position used to pad ``gather``: valuations are non-negative int64, so this bit is 0.
+_PAD_BIT = 62
+#: Alphabets up to this many propositions get tables expanded to the full alphabet.
+EXPAND_LIMIT = 8
+
+
+class FormulaBank:
+    """Trees and DFAs of the formulas of ``split``, indexed by position ``0..n-1`` in the split.
+
+    ``transform`` rewrites a raw formula into the one the environment runs (Craft: closer-until);
+    ``compile`` turns the (transformed) formula of a position into its DFA over ``alphabet``. DFAs
+    are compiled lazily, the first time a formula is drawn (:meth:`ensure_compiled`), because a
+    Craft corpus of thousands of formulas would otherwise spend minutes in Spot at construction.
+    """
+
+    def __init__(
+        self,
+        corpus: Corpus,
+        split: str,
+        *,
+        alphabet: Sequence[str],
+        vocabulary: dict[str, int],
+        max_nodes: int | None,
+        transform: Callable[[Formula], Formula] | None,
+        compile: Callable[[int, Formula], DFA],
+    ) -> None:
+        self.alphabet = tuple(alphabet)
+        self.vocabulary = vocabulary
+        self.split = split
+        self._compile = compile
+        positions = corpus.split_indices(split)  # CorpusError for an unknown split
+        ops, left, right = (corpus.column(c) for c in ("tree_ops", "tree_left", "tree_right"))
+        # max_nodes defaults to the largest tree over ALL splits, so train and test envs of one
+        # corpus share one observation space (and one network input size).
+        sizes = []
+        chosen = set(positions.tolist())
+        self.formulas: list[Formula] = []
+        self.run_formulas: list[Formula] = []
+        for i in range(len(corpus)):
+            f = tree_from_arrays(ops[i], left[i], right[i])
+            g = transform(f) if transform is not None else f
+            sizes.append(g.size)
+            if i in chosen:
+                self.formulas.append(f)
+        # Keep split order (positions are increasing row positions).
+        self.run_formulas = [
+            transform(f) if transform is not None else f for f in self.formulas
+        ]
+        needed = max(sizes)
+        if max_nodes is None:
+            max_nodes = needed
+        split_needed = max(f.size for f in self.run_formulas)
+        if max_nodes < split_needed:
+            raise SelectionError(
+                f"max_nodes={max_nodes} is smaller than the largest formula tree of split "
+                f"{split!r} ({split_needed} nodes); pass max_nodes>={split_needed} or leave it None"
+            )
+        self.max_nodes = int(max_nodes)
+        self.positions = positions
+        self.ids = np.asarray(corpus.column("id"), dtype=np.int64)[positions]
+        self.elements = np.asarray(corpus.column("elements"), dtype=np.int64)[positions]
+        n = len(positions)
+        self.n = n
+        self.kinds = np.zeros((n, self.max_nodes), dtype=np.int16)
+        self.children = np.full((n, self.max_nodes, 2), -1, dtype=np.int16)
+        self.mask = np.zeros((n, self.max_nodes), dtype=np.int8)
+        for j, g in enumerate(self.run_formulas):
+            k, c = g.tree_arrays(vocabulary)
+            self.kinds[j, : len(k)] = k
+            self.children[j, : len(k)] = c
+            self.mask[j, : len(k)] = 1
+        self._id_to_pos = {int(r): j for j, r in enumerate(self.ids)}
+
+        self.expand = len(self.alphabet) <= EXPAND_LIMIT
+        self.n_gather = len(self.alphabet)
+        self.state_base = np.full(n, -1, dtype=np.int64)
+        self.row_base = np.zeros(n, dtype=np.int64)
+        self.bits = np.zeros(n, dtype=np.int64)
+        self.gather = np.full((n, self.n_gather), _PAD_BIT, dtype=np.int64)
+        self.n_states = np.zeros(n, dtype=np.int64)
+        self._table = np.zeros(1024, dtype=np.int32)
+        self._table_len = 0
+        self._acc = np.zeros(256, dtype=bool)
+        self._dead = np.zeros(256, dtype=bool)
+        self._acc_len = 0
+        self.dfas: dict[int, DFA] = {}
+
+    # ------------------------------------------------------------------ lookup
+    def position_of(self, row_id: int) -> int:
+        """Position in the split of corpus row ``row_id`` (``SelectionError`` if absent)."""
+        try:
+            return self._id_to_pos[int(row_id)]
+        except KeyError:
+            raise SelectionError(
+                f"formula id {row_id} is not in split {self.split!r} of this corpus"
+            ) from None
+
+    def candidates(self, max_elements: int | None) -> np.ndarray:
+        """Positions whose raw formula has at most ``max_elements`` elements (all if None)."""
+        if max_elements is None:
+            return np.arange(self.n)
+        cand = np.flatnonzero(self.elements <= max_elements)
+        if cand.size == 0:
+            raise SelectionError(
+                f"no formula of split {self.split!r} has <= {max_elements} elements (the smallest "
+                f"has {int(self.elements.min())}); raise the curriculum limit"
+            )
+        return cand
+
+    # ------------------------------------------------------------------ automata
+    def ensure_compiled(self, positions: np.ndarray) -> None:
+        """Compile (once) the DFAs of the given positions and append them to the flat tables."""
+        todo = np.unique(positions[self.state_base[positions] < 0])
+        for p in todo.tolist():
+            self._add(p, self._compile(p, self.run_formulas[p]))
+
+    def dfa(self, position: int) -> DFA:
+        self.ensure_compiled(np.array([position]))
+        return self.dfas[position]
+
+    def _add(self, p: int, dfa: DFA) -> None:
+        table = dfa.table
+        if self.expand:
+            local = dfa.local_valuations(np.arange(1 << len(self.alphabet)), self.alphabet)
+            table = table[:, local]
+            self.bits[p] = len(self.alphabet)
+        else:
+            g = dfa.gather_bits(self.alphabet)
+            self.gather[p, : len(g)] = g
+            self.bits[p] = len(g)
+        flat = np.ascontiguousarray(table, dtype=np.int32).reshape(-1)
+        self._table = _grow(self._table, self._table_len + flat.size)
+        self._table[self._table_len : self._table_len + flat.size] = flat
+        self.row_base[p] = self._table_len
+        self._table_len += flat.size
+        s = dfa.n_states
+        self._acc = _grow(self._acc, self._acc_len + s)
+        self._dead = _grow(self._dead, self._acc_len + s)
+        self._acc[self._acc_len : self._acc_len + s] = dfa.accepting
+        self._dead[self._acc_len : self._acc_len + s] = dfa.dead
+        self.state_base[p] = self._acc_len
+        self.n_states[p] = s
+        self._acc_len += s
+        self.dfas[p] = dfa
+
+    # ------------------------------------------------------------------ stepping
+    def local_valuations(self, f: np.ndarray, valuations: np.ndarray) -> np.ndarray:
+        """Each environment's valuation over the alphabet, restricted to its formula's bits."""
+        if self.expand:
+            return valuations
+        g = self.gather[f]
+        bits = (valuations[:, None] >> g) & 1
+        return (bits << np.arange(self.n_gather, dtype=np.int64)).sum(axis=1)
+
+    def next_state(self, f: np.ndarray, state: np.ndarray, valuations: np.ndarray) -> np.ndarray:
+        """DFA successor for every environment (``f``: formula positions, all compiled)."""
+        local = self.local_valuations(f, valuations)
+        return self._table[self.row_base[f] + (state << self.bits[f]) + local].astype(np.int64)
+
+    def accepting(self, f: np.ndarray, state: np.ndarray) -> np.ndarray:
+        return self._acc[self.state_base[f] + state]
+
+    def dead(self, f: np.ndarray, state: np.ndarray) -> np.ndarray:
+        return self._dead[self.state_base[f] + state]
+
+
+def _grow(a: np.ndarray, size: int) -> np.ndarray:
+    if size <= a.size:
+        return a
+    out = np.zeros(max(size, 2 * a.size), dtype=a.dtype)
+    out[: a.size] = a
+    return out

@@ -1,0 +1,342 @@
+"""The batched environment all domains share: formula drawing, DFA stepping, rewards, autoreset.
+
+The vector env is the real implementation (DESIGN.md section 5); a single env is a batch of one
+(:mod:`ltl_envs.single`). A domain subclass supplies the world: its spaces, how a step's actions
+become valuations over the domain's alphabet, and its part of the observation.
+
+**Autoreset: SAME_STEP.** When an episode ends in :meth:`step`, the environment is reset inside
+the same call: the returned observation is the new episode's first one, and the final observation
+of the finished episode is in ``info["final_obs"]`` (a dict of full-batch arrays, valid where
+``info["_final_obs"]``). Every other ``info`` entry describes the step just taken, i.e. for an
+environment whose episode ended, the finished episode.
+
+**info** (arrays of length ``num_envs``, valid for every environment):
+
+* ``dfa_state`` (int64): DFA state after the step;
+* ``violation`` (bool): the step entered a dead DFA state (reward -1, terminated);
+* ``elapsed`` (int64): steps taken in the episode, including this one;
+* ``success`` (bool), ``formula_id`` (int64 corpus row id): with masks ``_success`` and
+  ``_formula_id`` that are True exactly where the episode ended at this step (Gymnasium's
+  convention for "at episode end"); ``formula_id`` is nevertheless right for every environment.
+
+**Termination.** An episode ends on a violation or after ``horizon`` steps; both are reported as
+``terminated`` (the horizon is part of the task: success is judged at step T), ``truncated`` is
+always False.
+
+**Selection.** ``"uniform"``: each reset draws a formula uniformly from the candidates (the split's
+formulas with ``elements <= set_max_elements(k)``); ``"sequential"``: the k-th reset overall (in
+environment order within a step) gets candidate ``k mod n``; a callable
+``fn(rng: numpy.random.Generator, candidate_ids: numpy.ndarray) -> int`` returns a corpus row id
+(called once per resetting environment: a Python loop, so slower).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any, ClassVar
+
+import gymnasium as gym
+import numpy as np
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from ltl_datagen.automaton import DFA
+from ltl_datagen.corpus import Corpus, read_corpus
+from ltl_datagen.domains import Domain
+from ltl_datagen.formula import Formula
+
+from . import rng
+from .errors import CorpusDomainError, LtlEnvsError, SelectionError
+from .formulas import FormulaBank
+from .rewards import decay_table, step_outcome
+
+Selection = str | Callable[[np.random.Generator, np.ndarray], int]
+
+
+def load_corpus(corpus: str | Path | Corpus, domain: Domain, env_name: str) -> Corpus:
+    """Open a corpus and check it belongs to ``domain``."""
+    c = corpus if isinstance(corpus, Corpus) else read_corpus(corpus)
+    if c.domain.name != domain.name:
+        raise CorpusDomainError(
+            f"corpus {c.path or '<in memory>'} is a {c.domain.name!r} corpus, but {env_name} needs a "
+            f"{domain.name!r} one (make it with `ltl-datagen make --domain {domain.name}`, or use "
+            f"ltl_envs/{c.domain.name.capitalize()}-v0)"
+        )
+    return c
+
+
+class FormulaVectorEnv(VectorEnv):
+    """Shared batched machinery; see the module docstring for the API it implements."""
+
+    metadata: ClassVar[dict[str, Any]] = {
+        "autoreset_mode": AutoresetMode.SAME_STEP,
+        "render_modes": [],
+    }
+    domain: ClassVar[Domain]
+    env_name: ClassVar[str]
+
+    def __init__(
+        self,
+        corpus: str | Path | Corpus,
+        split: str = "train",
+        num_envs: int = 1,
+        *,
+        selection: Selection = "uniform",
+        horizon: int | None = None,
+        reward_decay: float = 0.8,
+        max_nodes: int | None = None,
+        seed: int | None = None,
+        render_mode: str | None = None,
+        autoreset: bool = True,
+        max_episode_steps: int | None = None,  # passed by gymnasium.make_vec; the horizon rules
+    ) -> None:
+        if num_envs < 1:
+            raise LtlEnvsError(f"num_envs must be >= 1, got {num_envs}")
+        if not (isinstance(selection, str) and selection in ("uniform", "sequential")) and not (
+            callable(selection)
+        ):
+            raise SelectionError(
+                f"selection must be 'uniform', 'sequential' or a callable, got {selection!r}"
+            )
+        if not 0.0 <= reward_decay <= 1.0:
+            raise LtlEnvsError(f"reward_decay must be in [0, 1], got {reward_decay}")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise LtlEnvsError(
+                f"render_mode {render_mode!r} is not supported by {self.env_name}; "
+                f"choose one of {self.metadata['render_modes'] or 'none'}"
+            )
+        self.corpus = load_corpus(corpus, self.domain, self.env_name)
+        self.horizon = int(horizon) if horizon is not None else self.corpus.horizon
+        if self.horizon < 1:
+            raise LtlEnvsError(f"horizon must be >= 1, got {self.horizon}")
+        self.num_envs = int(num_envs)
+        self.split = split
+        self.reward_decay = float(reward_decay)
+        self.render_mode = render_mode
+        self._autoreset = autoreset
+        self._selection = selection
+        self.vocabulary = self._make_vocabulary()
+        self.bank = FormulaBank(
+            self.corpus, split, alphabet=self._alphabet(), vocabulary=self.vocabulary,
+            max_nodes=max_nodes, transform=self._transform, compile=self._compile,
+        )
+        self.max_nodes = self.bank.max_nodes
+        self.num_formulas = self.bank.n
+        self._max_elements: int | None = None
+        self._cand = self.bank.candidates(None)
+        self._decay = decay_table(self.reward_decay, self.horizon)
+
+        n = self.num_envs
+        self.single_observation_space = gym.spaces.Dict(
+            {
+                "formula_kinds": gym.spaces.Box(
+                    0, max(self.vocabulary.values()), (self.max_nodes,), np.int16
+                ),
+                "formula_children": gym.spaces.Box(
+                    -1, self.max_nodes - 1, (self.max_nodes, 2), np.int16
+                ),
+                "formula_mask": gym.spaces.MultiBinary(self.max_nodes),
+                **self._domain_spaces(),
+            }
+        )
+        self.single_action_space = self._action_space()
+        self.observation_space = batch_space(self.single_observation_space, n)
+        self.action_space = batch_space(self.single_action_space, n)
+
+        self._seed = seed
+        self._seeds: np.ndarray | None = None
+        self._episode = np.zeros(n, dtype=np.uint64)
+        self._sequential_counter = 0
+        self._py_rng = np.random.default_rng(seed)
+        self.f = np.zeros(n, dtype=np.int64)  # formula position in the split, per env
+        self.q = np.zeros(n, dtype=np.int64)  # DFA state
+        self.t = np.zeros(n, dtype=np.int64)  # steps taken
+        self.stay = np.zeros(n, dtype=np.int64)
+        self._needs_reset = np.ones(n, dtype=bool)
+        self._kinds = np.zeros((n, self.max_nodes), dtype=np.int16)
+        self._children = np.full((n, self.max_nodes, 2), -1, dtype=np.int16)
+        self._mask = np.zeros((n, self.max_nodes), dtype=np.int8)
+
+    # ------------------------------------------------------------------ domain hooks
+    def _make_vocabulary(self) -> dict[str, int]:
+        raise NotImplementedError
+
+    def _alphabet(self) -> tuple[str, ...]:
+        raise NotImplementedError
+
+    def _transform(self, formula: Formula) -> Formula:
+        return formula
+
+    def _compile(self, position: int, formula: Formula) -> DFA:
+        raise NotImplementedError
+
+    def _domain_spaces(self) -> dict[str, gym.Space]:
+        raise NotImplementedError
+
+    def _action_space(self) -> gym.Space:
+        raise NotImplementedError
+
+    def _check_actions(self, actions: Any) -> np.ndarray:
+        raise NotImplementedError
+
+    def _reset_world(self, idx: np.ndarray) -> None:
+        raise NotImplementedError
+
+    def _step_world(self, actions: np.ndarray) -> np.ndarray:
+        """Advance the worlds; return each env's valuation (int64 bit set over the alphabet)."""
+        raise NotImplementedError
+
+    def _domain_obs(self) -> dict[str, np.ndarray]:
+        raise NotImplementedError
+
+    def _episode_info(self, info: dict[str, Any], done: np.ndarray) -> None:
+        """Add domain entries to a step's info (before the done envs are reset)."""
+
+    def _reset_info(self, info: dict[str, Any]) -> None:
+        """Add domain entries to reset's info."""
+
+    # ------------------------------------------------------------------ curriculum
+    def set_max_elements(self, k: int | None) -> None:
+        """Draw only formulas with ``elements <= k`` from the next reset on (None: all)."""
+        self._cand = self.bank.candidates(k)
+        self._max_elements = k
+
+    @property
+    def max_elements(self) -> int | None:
+        return self._max_elements
+
+    # ------------------------------------------------------------------ gymnasium API
+    def reset(
+        self, *, seed: int | list[int] | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+        """Reset all environments (or those of ``options["reset_mask"]``).
+
+        ``seed=s`` seeds environment ``i`` with ``s + i`` (a list gives one seed per environment)
+        and restarts the episode counters, so the same seed replays the same episodes.
+        """
+        n = self.num_envs
+        if seed is not None:
+            seeds = [seed + i for i in range(n)] if isinstance(seed, int) else list(seed)
+            if len(seeds) != n:
+                raise LtlEnvsError(f"reset got {len(seeds)} seeds for {n} environments")
+            self._seeds = np.asarray(seeds, dtype=np.uint64)
+            self._episode[:] = 0
+            self._sequential_counter = 0
+            self._py_rng = np.random.default_rng(seeds[0])
+        elif self._seeds is None:
+            base = self._seed if self._seed is not None else rng.fresh_seed()
+            self._seeds = (np.uint64(base) + np.arange(n, dtype=np.uint64)).astype(np.uint64)
+        mask = None if options is None else options.get("reset_mask")
+        if mask is None:
+            idx = np.arange(n)
+        else:
+            mask = np.asarray(mask, dtype=bool)
+            if mask.shape != (n,):
+                raise LtlEnvsError(f"reset_mask must have shape ({n},), got {mask.shape}")
+            idx = np.flatnonzero(mask)
+        self._begin(idx)
+        info: dict[str, Any] = {
+            "formula_id": self.bank.ids[self.f],
+            "dfa_state": self.q.copy(),
+        }
+        self._reset_info(info)
+        return self._observation(), info
+
+    def step(self, actions: Any):
+        if self._seeds is None:
+            raise LtlEnvsError(f"{self.env_name}: call reset() before step()")
+        if not self._autoreset and self._needs_reset.any():
+            raise LtlEnvsError(f"{self.env_name}: the episode has ended; call reset() first")
+        actions = self._check_actions(actions)
+        valuations = self._step_world(actions)
+        f = self.f
+        new = self.bank.next_state(f, self.q, valuations)
+        self.t += 1
+        out = step_outcome(
+            self.q, new, self.bank.accepting(f, new), self.bank.dead(f, new), self.t, self.stay,
+            self.horizon, self._decay,
+        )
+        self.q = new
+        self.stay = out.stay
+        done = out.terminated
+        info: dict[str, Any] = {
+            "dfa_state": new.copy(),
+            "violation": out.violation,
+            "elapsed": self.t.copy(),
+            "success": out.success & done,
+            "_success": done,
+            "formula_id": self.bank.ids[f],
+            "_formula_id": done,
+        }
+        self._episode_info(info, done)
+        obs = self._observation()
+        truncated = np.zeros(self.num_envs, dtype=bool)
+        if self._autoreset:
+            if done.any():
+                idx = np.flatnonzero(done)
+                info["final_obs"] = obs
+                info["_final_obs"] = done
+                self._begin(idx)
+                obs = self._observation()
+        else:
+            self._needs_reset = done.copy()
+        return obs, out.reward, done, truncated, info
+
+    # ------------------------------------------------------------------ internals
+    def _begin(self, idx: np.ndarray) -> None:
+        """Start new episodes in environments ``idx``: draw formulas, reset worlds."""
+        if idx.size == 0:
+            return
+        pos = self._draw_formulas(idx)
+        self.bank.ensure_compiled(pos)
+        self._episode[idx] += np.uint64(1)
+        self.f[idx] = pos
+        self.q[idx] = 0
+        self.t[idx] = 0
+        self.stay[idx] = 0
+        self._needs_reset[idx] = False
+        self._kinds[idx] = self.bank.kinds[pos]
+        self._children[idx] = self.bank.children[pos]
+        self._mask[idx] = self.bank.mask[pos]
+        self._reset_world(idx)
+
+    def _draw_formulas(self, idx: np.ndarray) -> np.ndarray:
+        cand = self._cand
+        sel = self._selection
+        if sel == "uniform":
+            u = rng.draws(self._seeds[idx], self._episode[idx], rng.STREAM_FORMULA, 1)[:, 0]
+            return cand[rng.below(u, cand.size)]
+        if sel == "sequential":
+            k = self._sequential_counter + np.arange(idx.size)
+            self._sequential_counter += idx.size
+            return cand[k % cand.size]
+        ids = self.bank.ids[cand]
+        out = np.empty(idx.size, dtype=np.int64)
+        for j in range(idx.size):
+            rid = sel(self._py_rng, ids)
+            pos = self.bank.position_of(int(rid))
+            if self._max_elements is not None and self.bank.elements[pos] > self._max_elements:
+                raise SelectionError(
+                    f"selection callback returned formula id {rid}, which is not a candidate "
+                    f"(it has more than {self._max_elements} elements)"
+                )
+            out[j] = pos
+        return out
+
+    def _observation(self) -> dict[str, np.ndarray]:
+        return {
+            "formula_kinds": self._kinds.copy(),
+            "formula_children": self._children.copy(),
+            "formula_mask": self._mask.copy(),
+            **self._domain_obs(),
+        }
+
+    # ------------------------------------------------------------------ conveniences
+    def formula(self, env_index: int = 0) -> Formula:
+        """The raw corpus formula environment ``env_index`` is running."""
+        return self.bank.formulas[int(self.f[env_index])]
+
+    def run_formula(self, env_index: int = 0) -> Formula:
+        """The formula the DFA of environment ``env_index`` runs (Craft: after closer-until)."""
+        return self.bank.run_formulas[int(self.f[env_index])]
