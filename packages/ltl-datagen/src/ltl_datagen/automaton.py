@@ -1,7 +1,8 @@
 """LTLf -> deterministic, complete, minimal DFA, through Spot.
 
-Spot gives the LTLf semantics (``spot.from_ltlf``, a Büchi translation at the cheapest
-optimisation level, then ``spot.to_finite``). Its result may be non-deterministic, incomplete and
+Spot gives the LTLf semantics (``spot.from_ltlf``, then a Büchi translation at the cheapest
+optimisation level); we read the finite-word automaton off the Büchi automaton (see
+:func:`_spot_to_dfa` for why not ``spot.to_finite``). It may be non-deterministic, incomplete and
 non-minimal, so we determinise (subset construction), complete (a rejecting sink) and minimise
 (Moore partition refinement) ourselves, then number states in breadth-first order from the initial
 state. Two equivalent formulas over the same propositions therefore get identical tables.
@@ -195,30 +196,56 @@ def _eval_bdd(cond, var_to_bit: dict[int, int], bits: np.ndarray, memo: dict) ->
 
 
 def _spot_to_dfa(f_spot, propositions: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray]:
+    """Minimal complete DFA of ``f_spot`` over ``propositions``.
+
+    ``spot.from_ltlf`` encodes a finite word ``w`` as the infinite word ``w`` (with ``alive``)
+    followed by ``!alive`` forever. We translate that to a state-based Büchi automaton and read
+    the finite-word automaton off it ourselves: a state accepts the end of the word iff, reading
+    only ``!alive`` letters, it reaches an accepting state lying on a ``!alive`` cycle.
+    (``spot.to_finite`` of Spot 2.13 drops acceptance on some automata, e.g. for
+    ``X !F(!b | d | X d)``; our construction is checked against an independent evaluator and MONA.)
+    """
     import spot
 
-    aut = spot.to_finite(spot.translate(spot.from_ltlf(f_spot), "buchi", "sbacc", "low"))
+    alive = "alive"
+    while alive in propositions:
+        alive = "_" + alive
+    aut = spot.translate(spot.from_ltlf(f_spot, alive), "buchi", "sbacc", "low")
     m = len(propositions)
     width = 1 << m
     n = aut.num_states()
-    if n == 0:
-        return np.zeros((1, width), dtype=np.int32), np.zeros(1, dtype=bool)
-    bits = ((np.arange(width)[None, :] >> np.arange(m)[:, None]) & 1).astype(bool)
+    # Valuation bits 0..m-1 are the propositions, bit m is alive.
+    bits = ((np.arange(2 * width)[None, :] >> np.arange(m + 1)[:, None]) & 1).astype(bool)
     var_to_bit = {}
     for a in aut.ap():
         name = a.ap_name()
-        if name not in propositions:
+        if name == alive:
+            var_to_bit[aut.register_ap(a)] = m
+        elif name in propositions:
+            var_to_bit[aut.register_ap(a)] = propositions.index(name)
+        else:
             raise LtlDatagenError(f"automaton proposition {name!r} is not among {propositions}")
-        var_to_bit[aut.register_ap(a)] = propositions.index(name)
     big = n >= 63
     succ = np.zeros((n, width), dtype=object if big else np.uint64)
+    after_end = np.zeros((n, n), dtype=bool)  # edges usable once the word has ended (!alive)
     memo: dict = {}
     for s in range(n):
         for e in aut.out(s):
             mask = _eval_bdd(e.cond, var_to_bit, bits, memo)
-            bit = (1 << e.dst) if big else np.uint64(1 << e.dst)
-            succ[s, mask] |= bit
-    acc_states = np.array([aut.state_is_accepting(s) for s in range(n)])
+            if mask[width:].any():
+                bit = (1 << e.dst) if big else np.uint64(1 << e.dst)
+                succ[s, mask[width:]] |= bit
+            if mask[:width].any():
+                after_end[s, e.dst] = True
+    buchi = np.array([aut.state_is_accepting(s) for s in range(n)], dtype=bool)
+    reach = after_end.copy()  # reach[s, d]: d reachable from s by >= 1 post-end steps
+    while True:
+        grown = reach | ((reach.astype(np.int64) @ reach.astype(np.int64)) > 0)
+        if np.array_equal(grown, reach):
+            break
+        reach = grown
+    lasso = buchi & np.diagonal(reach)
+    acc_states = lasso | (reach[:, lasso].any(axis=1) if lasso.any() else False)
     # Subset construction over the (usually already deterministic) NFA; the empty set is the sink.
     init = aut.get_init_state_number()
     start = (1 << init) if big else np.uint64(1 << init)
@@ -254,7 +281,7 @@ def compile_formula(
 
     ``propositions`` fixes the local valuation bits; by default the formula's own propositions in
     sorted order. It may name extra propositions (their bits are ignored by the automaton).
-    Results are cached by canonical formula, so environments may call this per episode.
+    Results are cached by formula, so environments may call this per episode.
     """
     f = parse(formula) if isinstance(formula, str) else formula
     props = tuple(sorted(f.propositions())) if propositions is None else tuple(propositions)
@@ -263,14 +290,14 @@ def compile_formula(
         raise LtlDatagenError(f"formula {str(f)!r} names {sorted(missing)} outside {list(props)}")
     if len(set(props)) != len(props):
         raise LtlDatagenError(f"duplicate propositions in {list(props)}")
-    return _compile_cached(f.canonical, props)
+    return _compile_cached(str(f), props)
 
 
 @lru_cache(maxsize=65536)
-def _compile_cached(canonical: str, props: tuple[str, ...]) -> DFA:
+def _compile_cached(text: str, props: tuple[str, ...]) -> DFA:
     import spot
 
-    table, accepting = _spot_to_dfa(spot.formula(canonical), props)
+    table, accepting = _spot_to_dfa(spot.formula(text), props)
     return DFA(props, table, accepting)
 
 

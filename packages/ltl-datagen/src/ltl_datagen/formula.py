@@ -2,8 +2,8 @@
 
 Why our own tree and not Spot's objects directly: the network mirrors a *binary* parse tree, while
 Spot flattens ``a & b & c`` into one n-ary node and reorders operands. We therefore take Spot's parse
-(which also defines the automaton) and turn each n-ary ``&``/``|`` into a left-deep chain in Spot's
-own operand order. :meth:`Formula.to_spot` rebuilds the identical Spot formula, so the tree the
+(which also defines the automaton) and turn each n-ary ``&``/``|`` into a left-deep chain, operands
+sorted by their printed form (Spot's own order depends on process history). :meth:`Formula.to_spot` rebuilds the identical Spot formula, so the tree the
 network sees and the automaton the reward uses come from one object and cannot disagree (the
 authors' code disagreed on ~46% of formulas, original-code.md section 3).
 
@@ -167,7 +167,7 @@ class Formula:
 
     @staticmethod
     def from_spot(f) -> Formula:
-        """Spot's parse as a binary tree (n-ary ``&``/``|`` become left-deep chains)."""
+        """Spot's parse as a binary tree (n-ary ``&``/``|`` become sorted left-deep chains)."""
         kind = f.kindstr()
         if kind == "ap":
             return Formula("ap", (), f.ap_name())
@@ -179,6 +179,9 @@ class Formula:
             )
         kids = [Formula.from_spot(c) for c in f]
         if op in _NARY:
+            # Spot orders n-ary operands by internal ids that depend on the order in which a
+            # process created formulas; sort by printed form so the tree is the same everywhere.
+            kids.sort(key=str)
             tree = kids[0]
             for k in kids[1:]:
                 tree = Formula(op, (tree, k))
@@ -187,11 +190,14 @@ class Formula:
 
     @property
     def canonical(self) -> str:
-        """One string per formula: Spot's printing of it (used for dedup and splits)."""
-        return str(self.to_spot())
+        """One string per formula (used for dedup and splits): the printed canonical tree.
+
+        Not ``str(spot.formula)``: Spot's operand order depends on process history.
+        """
+        return str(self.canonicalize())
 
     def canonicalize(self) -> Formula:
-        """The tree Spot's parse gives for this formula (operand order, trivial identities)."""
+        """Spot's parse of this formula (its trivial identities, flattening), operands sorted."""
         return Formula.from_spot(self.to_spot())
 
     def skeleton(self) -> str:

@@ -155,7 +155,7 @@ def run_task(config: GenerationConfig, split: SplitSpec, split_index: int, task:
     for i in np.flatnonzero(survive):
         ts = time.perf_counter()
         f = batch.to_formula(int(i), domain).canonicalize()
-        canon = f.canonical
+        canon = str(f)  # the printed canonical tree is the canonical string
         if not lo <= f.size <= hi:
             stats["size_changed_by_canonical_form"] += 1
             continue
@@ -187,10 +187,10 @@ def run_task(config: GenerationConfig, split: SplitSpec, split_index: int, task:
                                seen, sub)
         while partner is not None and solvable is not None and not solvable(
             partner.formula, horizon=hard.horizon, n_maps=config.craft_maps,
-            seed=_stable_seed(config.seed, partner.formula.canonical),
+            seed=_stable_seed(config.seed, str(partner.formula)),
         ):
             stats["rejected: unsolvable on sampled maps"] += 1
-            seen.add(partner.formula.canonical)
+            seen.add(str(partner.formula))
             partner = find_partner(verdict, split.size_range, domain, hard, config.diversity,
                                    rng, seen, sub)
         timing["mutation_s"] += time.perf_counter() - tm
@@ -198,7 +198,7 @@ def run_task(config: GenerationConfig, split: SplitSpec, split_index: int, task:
         if partner is None:
             stats["no diverse partner"] += 1
             continue
-        seen.add(partner.formula.canonical)
+        seen.add(str(partner.formula))
         items.append(_row(verdict))
         items.append(_row(partner))
     timing["total_s"] += time.perf_counter() - t0

@@ -99,8 +99,8 @@ def find_partner(
         if not ok:
             continue
         b = f_raw.canonicalize()
-        canon = b.canonical
-        if canon == a.formula.canonical or canon in seen or not lo <= b.size <= hi:
+        canon = str(b)  # printed canonical tree = canonical string
+        if canon == str(a.formula) or canon in seen or not lo <= b.size <= hi:
             continue
         stats["spot_calls"] = stats.get("spot_calls", 0) + 1
         vb = judge(b, domain, hardness)

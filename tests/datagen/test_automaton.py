@@ -1,0 +1,143 @@
+"""The DFA agrees with the independent textbook evaluator and with MONA (ltlf2dfa)."""
+
+import itertools
+import re
+import shutil
+import subprocess
+
+import numpy as np
+import pytest
+
+from ltl_datagen.automaton import DFA, compile_formula, minimize
+from ltl_datagen.counting import accepted_count
+from ltl_datagen.domains import SYMBOL
+from ltl_datagen.formula import Formula, parse
+from ltl_datagen.semantics import holds
+
+
+def _all_traces(props, max_len):
+    vals = [frozenset(p for i, p in enumerate(props) if (v >> i) & 1) for v in range(1 << len(props))]
+    for n in range(1, max_len + 1):
+        yield from itertools.product(vals, repeat=n)
+
+
+def test_dfa_agrees_with_direct_semantics_on_all_short_and_random_long_traces(random_formulas):
+    rng = np.random.default_rng(0)
+    checked = 0
+    for f in random_formulas(300, (1, 12), seed=3):
+        props = sorted(f.propositions())
+        dfa = compile_formula(f)
+        max_len = 3 if len(props) <= 2 else 2
+        for trace in _all_traces(props, max_len):
+            assert dfa.accepts(trace) == holds(f, trace), (f, trace)
+            checked += 1
+        for _ in range(20):
+            n = int(rng.integers(1, 25))
+            vals = rng.integers(0, 1 << len(props), n)
+            trace = [frozenset(p for i, p in enumerate(props) if (v >> i) & 1) for v in vals]
+            assert dfa.accepts(trace) == holds(f, trace), (f, trace)
+            checked += 1
+    assert checked > 10_000
+
+
+def test_exact_counts_equal_brute_force_enumeration(random_formulas):
+    props = ("a", "b", "c")
+    for f in random_formulas(150, (1, 10), seed=4):
+        f = f.replace_ap({"d": Formula("ap", (), "a"), "e": Formula("ap", (), "b")})
+        dfa = compile_formula(f, tuple(p for p in props if p in f.propositions()))
+        for horizon in (1, 2, 3):
+            brute = sum(holds(f, t) for t in _all_traces(props, horizon) if len(t) == horizon)
+            assert accepted_count(dfa, horizon, 3) == brute, (f, horizon)
+
+
+def test_tables_are_complete_minimal_and_canonical():
+    a = compile_formula(parse("!F a"))
+    b = compile_formula(parse("G !a"))
+    assert a == b  # equivalent formulas, identical tables (BFS numbering, state 0 initial)
+    for text in ("G(a -> X b) & F c", "a U (b U c)", "F(a & X(b & X c))", "X false"):
+        d = compile_formula(parse(text))
+        t, acc = minimize(d.table, d.accepting)
+        assert t.shape == d.table.shape and np.array_equal(t, d.table)
+        assert d.table.min() >= 0 and d.table.max() < d.n_states
+
+
+def test_weak_and_strong_next_and_last_position():
+    k = 2
+    assert [accepted_count(compile_formula("X a", ("a", "b")), n, k) for n in (1, 2, 3)] == [4, 8, 32]
+    assert [accepted_count(compile_formula("X[!] a", ("a", "b")), n, k) for n in (1, 2)] == [0, 8]
+    assert [accepted_count(compile_formula("X false", ("a", "b")), n, k) for n in (1, 2)] == [4, 0]
+    assert [accepted_count(compile_formula("G(a -> X b)"), n, k) for n in (1, 2, 3, 4)] == [
+        4, 12, 36, 108]
+
+
+def test_dead_states_are_exactly_those_that_cannot_accept():
+    d = compile_formula(parse("a U b"))
+    assert d.dead.tolist() == [False, True, False]
+    assert not compile_formula(parse("F a")).dead.any()
+
+
+def test_dfa_rejects_inconsistent_tables():
+    from ltl_datagen.errors import LtlDatagenError
+
+    with pytest.raises(LtlDatagenError, match="shape"):
+        DFA(("a",), np.zeros((2, 4), dtype=np.int32), np.zeros(2, dtype=bool))
+    with pytest.raises(LtlDatagenError, match="does not exist"):
+        DFA(("a",), np.full((1, 2), 3, dtype=np.int32), np.zeros(1, dtype=bool))
+
+
+# ------------------------------------------------------------------ MONA oracle
+def _to_ltlf2dfa(f: Formula) -> str:
+    """Spot-LTLf syntax -> ltlf2dfa syntax: Spot's X is weak (WX), X[!] is strong (X)."""
+    if f.is_ap:
+        return f.name
+    op = {"X": "WX", "X[!]": "X"}.get(f.op, f.op)
+    kids = [_to_ltlf2dfa(c) for c in f.children]
+    if len(kids) == 1:
+        return f"{op}({kids[0]})"
+    return f"({kids[0]} {op} {kids[1]})"
+
+
+def _mona_counts(text: str, horizons, tmp_path) -> list[int]:
+    from ltlf2dfa.base import MonaProgram
+    from ltlf2dfa.parser.ltlf import LTLfParser
+
+    formula = LTLfParser()(text)
+    program = MonaProgram(formula).mona_program()
+    path = tmp_path / "f.mona"
+    path.write_text(program)
+    out = subprocess.run(["mona", "-q", "-u", "-w", str(path)], capture_output=True, text=True,
+                         timeout=60, check=True).stdout
+    free = re.search(r"free variables: (.*)", out)
+    nvars = len(free.group(1).split()) if free else 0
+    init = int(re.search(r"Initial state: (\d+)", out).group(1))
+    accepting = {int(s) for s in re.search(r"Accepting states: (.*)", out).group(1).split()}
+    edges: dict[int, list[tuple[int, int]]] = {}
+    for src, guard, dst in re.findall(r"State (\d+): ([01X]*) -> state (\d+)", out):
+        edges.setdefault(int(src), []).append((int(dst), 2 ** guard.count("X")))
+    states = {init, *accepting, *edges}
+    # MONA's state 0 is a dummy pre-initial state (any letter -> the real initial state).
+    start = edges[init][0][0] if len(states) > 1 else init
+    counts = []
+    for n in horizons:
+        vec = {s: int(s in accepting) for s in states | {d for e in edges.values() for d, _ in e}}
+        for _ in range(n):
+            vec = {s: sum(w * vec[d] for d, w in edges.get(s, [])) for s in vec}
+        counts.append(vec[start] * (2 ** (n * 0)) if nvars else vec[start])
+    return counts
+
+
+@pytest.mark.skipif(shutil.which("mona") is None, reason="Debian's mona is not installed")
+def test_counts_agree_with_mona_through_ltlf2dfa(random_formulas, tmp_path):
+    pytest.importorskip("ltlf2dfa")
+    checked = 0
+    for f in random_formulas(60, (2, 12), seed=5):
+        f = f.canonicalize()
+        if f.op in ("true", "false") or any(n.op in ("true", "false") for n in f.walk()):
+            continue
+        props = tuple(sorted(f.propositions()))
+        dfa = compile_formula(f, props)
+        ours = [accepted_count(dfa, n, len(props)) for n in (1, 2, 3, 5, 8)]
+        theirs = _mona_counts(_to_ltlf2dfa(f), (1, 2, 3, 5, 8), tmp_path)
+        assert ours == theirs, f
+        checked += 1
+    assert checked >= 50

@@ -1,0 +1,62 @@
+"""The tree sampler is uniform over labelled trees of each size (chi-square against exact counts)."""
+
+import itertools
+from collections import Counter
+
+import numpy as np
+from scipy import stats
+
+from ltl_datagen.domains import SYMBOL, Domain
+from ltl_datagen.formula import Formula
+from ltl_datagen.trees import formulas_to_batch, sample_shapes, sample_trees, tree_counts
+
+TINY = Domain("tiny", ("a", "b"), ("!", "X"), ("&", "U"))
+
+
+def _enumerate(n: int, d: Domain) -> list[Formula]:
+    if n == 1:
+        return [Formula("ap", (), p) for p in d.propositions]
+    out = [Formula(op, (c,)) for op in d.unary_ops for c in _enumerate(n - 1, d)]
+    for i in range(1, n - 1):
+        for left, right in itertools.product(_enumerate(i, d), _enumerate(n - 1 - i, d)):
+            out += [Formula(op, (left, right)) for op in d.binary_ops]
+    return out
+
+
+def test_tree_counts_match_enumeration():
+    counts = tree_counts(6, 2, 2, 2)
+    for n in range(1, 7):
+        assert counts[n] == len(_enumerate(n, TINY))
+    # 5 propositions, 4 unary, 3 binary (the Symbol domain): 9.2e8 trees of 10 elements
+    # (the paper's section V speaks of "about 10^10").
+    assert tree_counts(10, 5, 4, 3)[10] == 917_026_520
+
+
+def test_sampler_is_uniform_over_all_trees_of_a_size():
+    n = 5
+    universe = [str(f) for f in _enumerate(n, TINY)]
+    draws = 60 * len(universe)
+    batch = sample_shapes(n, draws, TINY, np.random.default_rng(11))
+    seen = Counter(str(batch.to_formula(i, TINY)) for i in range(draws))
+    assert set(seen) <= set(universe)
+    observed = np.array([seen[u] for u in universe])
+    _, p = stats.chisquare(observed)
+    assert p > 1e-3, p
+
+
+def test_mixed_sizes_have_the_requested_sizes_and_valid_children():
+    rng = np.random.default_rng(0)
+    sizes = rng.integers(1, 21, 500)
+    batch = sample_trees(sizes, SYMBOL, rng)
+    for i in range(len(batch)):
+        f = batch.to_formula(i, SYMBOL)
+        assert f.size == sizes[i]
+        again = formulas_to_batch([f], SYMBOL)
+        assert again.to_formula(0, SYMBOL) == f
+
+
+def test_same_seed_same_trees():
+    a = sample_trees(np.arange(1, 11), SYMBOL, np.random.default_rng(5))
+    b = sample_trees(np.arange(1, 11), SYMBOL, np.random.default_rng(5))
+    assert all(np.array_equal(x, y) for x, y in zip(
+        (a.arity, a.label, a.left, a.right), (b.arity, b.label, b.left, b.right)))
