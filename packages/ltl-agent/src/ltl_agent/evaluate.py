@@ -1,0 +1,130 @@
+"""Evaluation: the deterministic policy on every formula of a split, one episode each.
+
+Success is the env's: accepting at the horizon T (DESIGN.md section 2). The 95% interval is
+Wilson's score interval over the split's formulas (each formula one Bernoulli trial), which stays
+inside [0, 1] and behaves at rates near 0 or 1, where the normal approximation does not.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import numpy as np
+import torch
+from ltl_datagen.corpus import Corpus
+
+from .envs import make_env
+from .models import Agent, EnvSpec
+
+
+@dataclass
+class SplitResult:
+    split: str
+    seed: int
+    formulas: int
+    successes: int
+    success: float
+    ci_low: float
+    ci_high: float
+    mean_steps: float
+    """Mean step at which successful episodes first reached an accepting DFA state."""
+    optimality_gap: float | None = None
+    """Craft: mean (first accepting step - exact planner's shortest solution) over successes."""
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+def wilson_interval(successes: int, n: int, z: float = 1.959964) -> tuple[float, float]:
+    """95% Wilson score interval of a binomial proportion."""
+    if n == 0:
+        return (0.0, 1.0)
+    p = successes / n
+    denom = 1 + z * z / n
+    centre = (p + z * z / (2 * n)) / denom
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
+    return (max(0.0, centre - half), min(1.0, centre + half))
+
+
+@torch.no_grad()
+def evaluate_split(
+    agent: Agent,
+    corpus: Corpus,
+    split: str,
+    seed: int = 0,
+    num_envs: int = 256,
+    max_formulas: int = 0,
+) -> SplitResult:
+    """Run one deterministic episode on each formula of ``split`` (the first ``max_formulas``)."""
+    probe = make_env(corpus, split, 1, seed=seed, selection="sequential")
+    agent.spec.check_compatible(EnvSpec.from_env(probe))
+    n_formulas = probe.num_formulas
+    target = n_formulas if not max_formulas else min(n_formulas, max_formulas)
+    n = max(1, min(num_envs, target))
+    env = make_env(corpus, split, n, seed=seed, selection="sequential")
+    obs, _ = env.reset(seed=seed)
+    was_training = agent.training
+    agent.eval()
+    episode = np.arange(n)  # which sequential reset (= formula position) each env is running
+    next_episode = n
+    first_accept = np.full(n, -1, dtype=np.int64)
+    success = np.zeros(target, dtype=bool)
+    steps = np.full(target, -1, dtype=np.int64)
+    shortest = np.full(target, -1, dtype=np.int64)
+    done_count = 0
+    state = None
+    start = np.ones(n, dtype=bool)
+    t = np.zeros(n, dtype=np.int64)
+    while done_count < target:
+        logits, _, state = agent(obs, state, start)
+        action = agent.distribution(logits).mode()
+        obs, reward, term, trunc, info = env.step(_to_env(action, agent.spec))
+        t += 1
+        first_accept = np.where((first_accept < 0) & (reward >= 0.99), t, first_accept)
+        done = np.asarray(term) | np.asarray(trunc)
+        for i in np.flatnonzero(done):
+            k = int(episode[i])
+            if k < target:
+                success[k] = bool(info["success"][i])
+                steps[k] = first_accept[i]
+                if "shortest" in info:
+                    shortest[k] = int(info["shortest"][i])
+                done_count += 1
+            episode[i] = next_episode
+            next_episode += 1
+        first_accept[done] = -1
+        t[done] = 0
+        start = done
+    agent.train(was_training)
+    k = int(success.sum())
+    lo, hi = wilson_interval(k, target)
+    mean_steps = float(steps[success].mean()) if k else float("nan")
+    gap = None
+    if (shortest >= 0).any() and k:
+        ok = success & (shortest >= 0)
+        gap = float((steps[ok] - shortest[ok]).mean()) if ok.any() else None
+    return SplitResult(split, seed, target, k, k / target, lo, hi, mean_steps, gap)
+
+
+def evaluate(
+    agent: Agent,
+    corpus: Corpus,
+    splits: list[str] | None = None,
+    seeds: tuple[int, ...] = (0,),
+    num_envs: int = 256,
+    max_formulas: int = 0,
+) -> list[SplitResult]:
+    """:func:`evaluate_split` for each split (default: every test split) and seed."""
+    splits = splits or [s for s in corpus.splits if s != "train"] or ["train"]
+    return [
+        evaluate_split(agent, corpus, s, seed, num_envs, max_formulas)
+        for seed in seeds
+        for s in splits
+    ]
+
+
+def _to_env(action: torch.Tensor, spec: EnvSpec) -> np.ndarray:
+    a = action.numpy()
+    return a.astype(np.int8) if spec.action == "bernoulli" else a.astype(np.int64)
