@@ -24,10 +24,6 @@ class FormulaEnv(gym.Env):
     def __init__(self, corpus, split: str = "train", **kwargs: Any) -> None:
         kwargs.pop("num_envs", None)
         self.vector = self.vector_class(corpus, split, 1, autoreset=False, **kwargs)
-        self.metadata = {
-            "render_modes": self.vector.metadata["render_modes"],
-            "render_fps": self.vector.metadata.get("render_fps", 4),
-        }
         self.render_mode = self.vector.render_mode
         self.observation_space = self.vector.single_observation_space
         self.action_space = self.vector.single_action_space

@@ -9,7 +9,7 @@ corpus horizon). The trace the DFA reads is exactly the sequence of actions.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, ClassVar
 
 import gymnasium as gym
 import numpy as np
@@ -95,3 +95,4 @@ class SymbolEnv(FormulaEnv):
     """A single Symbol environment: a :class:`SymbolVectorEnv` of one (same kwargs)."""
 
     vector_class = SymbolVectorEnv
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": [], "render_fps": 4}

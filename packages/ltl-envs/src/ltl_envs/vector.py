@@ -15,6 +15,8 @@ environment whose episode ended, the finished episode.
 * ``dfa_state`` (int64): DFA state after the step;
 * ``violation`` (bool): the step entered a dead DFA state (reward -1, terminated);
 * ``elapsed`` (int64): steps taken in the episode, including this one;
+* ``valuation`` (int64): the step's valuation as a bit set over the domain's alphabet (Symbol: bit
+  ``i`` = proposition ``i``; Craft: :data:`ltl_envs.craft.world.ALPHABET`), i.e. the trace letter;
 * ``success`` (bool), ``formula_id`` (int64 corpus row id): with masks ``_success`` and
   ``_formula_id`` that are True exactly where the episode ended at this step (Gymnasium's
   convention for "at episode end"); ``formula_id`` is nevertheless right for every environment.
@@ -264,6 +266,7 @@ class FormulaVectorEnv(VectorEnv):
             "dfa_state": new.copy(),
             "violation": out.violation,
             "elapsed": self.t.copy(),
+            "valuation": valuations,
             "success": out.success & done,
             "_success": done,
             "formula_id": self.bank.ids[f],

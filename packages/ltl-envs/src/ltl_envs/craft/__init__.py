@@ -1,0 +1,1 @@
+"""The Craft domain: world dynamics, closer-until, exact planner, map pools, env, rendering."""

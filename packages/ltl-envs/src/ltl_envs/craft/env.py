@@ -1,0 +1,239 @@
+"""The Craft environments: :class:`CraftVectorEnv` (batched) and :class:`CraftEnv` (one).
+
+World, actions and propositions: :mod:`ltl_envs.craft.world` (actions ``0`` up, ``1`` down,
+``2`` left, ``3`` right, ``4`` use). Each corpus formula is rewritten by closer-until
+(:mod:`ltl_envs.craft.closer`) and compiled with ltl-datagen (cached); the observation's tree is
+the *transformed* formula, whose ``closer_<p>`` leaves have their own node kinds
+(``node_vocabulary(CRAFT, extra=closer names)``).
+
+Observation (besides the formula arrays of :mod:`ltl_envs.vector`):
+
+* ``grid``: uint8 (11, 7, 7) one-hot channels: 0 wall, 1 tree, 2 toolshed, 3 workbench,
+  4 factory, 5 bin, 6 gold, 7 grass, 8 silver, 9 gem (resources only while lying on the grid),
+  10 robot. The whole 7x7 world, row 0 at the top.
+* ``inventory``: float32 (8,): held gold, grass, silver, gem, then the same four "in the bin".
+* ``direction``: float32 (4,) one-hot: up, down, left, right (the faced cell is what ``use`` hits).
+* ``distances``: float32 (9,): Manhattan distance to each proposition's object, in
+  ``CRAFT.propositions`` order, divided by 8 (the largest interior distance); 0 while held.
+
+Maps come from a per-formula pool of solvable maps (:mod:`ltl_envs.craft.maps`); ``info`` adds
+``shortest`` (int64, the optimal plan's first step of lasting acceptance on this episode's map, -1
+if the formula is unsolvable there; mask ``_shortest`` = episode ended; also in reset's info).
+:meth:`CraftVectorEnv.optimal_actions` gives the planner's action sequence of each current episode.
+"""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar
+
+import gymnasium as gym
+import numpy as np
+from ltl_datagen.automaton import DFA, compile_formula
+from ltl_datagen.domains import CRAFT
+from ltl_datagen.formula import Formula, node_vocabulary
+
+from .. import rng
+from ..errors import ActionError
+from ..single import FormulaEnv
+from ..vector import FormulaVectorEnv
+from . import world as W
+from .closer import closer_name, closer_until
+from .maps import MapBank
+
+N_CHANNELS = 11
+
+
+def compile_craft(transformed: Formula) -> DFA:
+    """The DFA of a closer-until formula, over its propositions in ``ALPHABET`` order."""
+    used = transformed.propositions()
+    return compile_formula(transformed, tuple(p for p in W.ALPHABET if p in used))
+
+
+class CraftVectorEnv(FormulaVectorEnv):
+    """``num_envs`` Craft environments stepped as arrays.
+
+    Extra kwargs: ``map_pool`` (solvable maps kept per formula, 16), ``map_bank`` (candidate maps
+    shared by all formulas, 256), ``map_tries`` (maps tried per formula before it is reported
+    unsolvable, 64), ``map_seed`` (0; the maps are a function of it, not of the episode seed).
+    """
+
+    domain = CRAFT
+    env_name = "ltl_envs/Craft-v0"
+    metadata: ClassVar[dict[str, Any]] = {
+        **FormulaVectorEnv.metadata, "render_modes": ["rgb_array"], "render_fps": 4,
+    }
+
+    def __init__(
+        self, corpus, split: str = "train", num_envs: int = 1, *, map_pool: int = 16,
+        map_bank: int = 256, map_tries: int = 64, map_seed: int = 0, **kwargs: Any,
+    ) -> None:
+        super().__init__(corpus, split, num_envs, **kwargs)
+        self.maps = MapBank(self.horizon, bank_size=map_bank, pool_size=map_pool,
+                            max_tries=map_tries, map_seed=map_seed)
+        n = self.num_envs
+        self.objects = np.zeros((n, W.N_OBJECTS), dtype=np.int64)
+        self.pos = np.zeros(n, dtype=np.int64)
+        self.dir = np.zeros(n, dtype=np.int64)
+        self.status = np.zeros((n, W.N_RESOURCES), dtype=np.int64)
+        self.shortest = np.full(n, -1, dtype=np.int64)
+        self._start_pos = np.zeros(n, dtype=np.int64)
+        self._start_dir = np.zeros(n, dtype=np.int64)
+        self._plans = np.full((n, self.horizon), -1, dtype=np.int8)
+        self._features = W.features(self._world())
+        f = self.bank.n
+        self._pool_start = np.full(f, -1, dtype=np.int64)
+        self._pool_len = np.zeros(f, dtype=np.int64)
+        self._pool_map = np.zeros(0, dtype=np.int64)
+        self._pool_shortest = np.zeros(0, dtype=np.int64)
+        self._pool_plans = np.zeros((0, self.horizon), dtype=np.int8)
+        self._arange = np.arange(n)
+
+    @property
+    def unsolvable(self) -> dict[int, int]:
+        """Formula ids (corpus row ids) no tried map solves -> maps tried. Never dropped: they are
+        served on an unsolvable map and fail."""
+        return self.maps.unsolvable
+
+    # ------------------------------------------------------------------ hooks
+    def _make_vocabulary(self) -> dict[str, int]:
+        return node_vocabulary(CRAFT, extra=tuple(closer_name(p) for p in CRAFT.propositions))
+
+    def _alphabet(self) -> tuple[str, ...]:
+        return W.ALPHABET
+
+    def _transform(self, formula: Formula) -> Formula:
+        return closer_until(formula)
+
+    def _compile(self, position: int, formula: Formula) -> DFA:
+        return compile_craft(formula)
+
+    def _domain_spaces(self) -> dict[str, gym.Space]:
+        return {
+            "grid": gym.spaces.Box(0, 1, (N_CHANNELS, W.SIZE, W.SIZE), np.uint8),
+            "inventory": gym.spaces.Box(0.0, 1.0, (2 * W.N_RESOURCES,), np.float32),
+            "direction": gym.spaces.Box(0.0, 1.0, (4,), np.float32),
+            "distances": gym.spaces.Box(0.0, 1.0, (W.N_OBJECTS,), np.float32),
+        }
+
+    def _action_space(self) -> gym.Space:
+        return gym.spaces.Discrete(len(W.ACTIONS))
+
+    def _check_actions(self, actions: Any) -> np.ndarray:
+        a = np.asarray(actions)
+        if a.shape != (self.num_envs,):
+            raise ActionError(
+                f"{self.env_name}: actions must have shape ({self.num_envs},) (one of 0 up, 1 down, "
+                f"2 left, 3 right, 4 use per env), got {a.shape}"
+            )
+        if not np.issubdtype(a.dtype, np.integer):
+            raise ActionError(f"{self.env_name}: actions must be integers, got {a.dtype}")
+        if a.size and (a.min() < 0 or a.max() >= len(W.ACTIONS)):
+            raise ActionError(
+                f"{self.env_name}: actions must be in 0..4 (up, down, left, right, use), got range "
+                f"[{a.min()}, {a.max()}]"
+            )
+        return a.astype(np.int64)
+
+    def _world(self) -> W.WorldBatch:
+        return W.WorldBatch(self.objects, self.pos, self.dir, self.status)
+
+    def _ensure_pools(self, pos: np.ndarray) -> None:
+        todo = np.unique(pos[self._pool_start[pos] < 0]).tolist()
+        if not todo:
+            return
+        maps, shortest, plans = [self._pool_map], [self._pool_shortest], [self._pool_plans]
+        start = self._pool_map.size
+        for p in todo:
+            pool = self.maps.pool(int(self.bank.ids[p]), self.bank.dfa(p))
+            self._pool_start[p] = start
+            self._pool_len[p] = pool.maps.size
+            start += pool.maps.size
+            maps.append(pool.maps)
+            shortest.append(pool.shortest)
+            plans.append(pool.plans)
+        self._pool_map = np.concatenate(maps)
+        self._pool_shortest = np.concatenate(shortest)
+        self._pool_plans = np.concatenate(plans)
+
+    def _reset_world(self, idx: np.ndarray) -> None:
+        f = self.f[idx]
+        self._ensure_pools(f)
+        u = rng.draws(self._seeds[idx], self._episode[idx], rng.STREAM_MAP, 1)[:, 0]
+        k = self._pool_start[f] + rng.below(u, self._pool_len[f])
+        j = self._pool_map[k]
+        self.objects[idx] = self.maps.objects[j]
+        self.pos[idx] = self.maps.robot[j]
+        self.dir[idx] = self.maps.direction[j]
+        self.status[idx] = 0
+        self._start_pos[idx] = self.pos[idx]
+        self._start_dir[idx] = self.dir[idx]
+        self.shortest[idx] = self._pool_shortest[k]
+        self._plans[idx] = self._pool_plans[k]
+        self._features = W.features(self._world())
+
+    def _step_world(self, actions: np.ndarray) -> np.ndarray:
+        new = W.step(self._world(), actions)
+        self.pos, self.dir, self.status = new.pos, new.dir, new.status
+        after = W.features(new)
+        val = W.transition_valuations(self._features, after)
+        self._features = after
+        return val
+
+    def _domain_obs(self) -> dict[str, np.ndarray]:
+        n = self.num_envs
+        grid = np.zeros((n, N_CHANNELS, W.N_CELLS), dtype=np.uint8)
+        grid[:, 0, :] = W.WALL
+        on_grid = np.ones((n, W.N_OBJECTS), dtype=bool)
+        on_grid[:, W.FIXED:] = self.status == 0
+        rows = np.repeat(self._arange, W.N_OBJECTS)
+        chans = np.tile(np.arange(1, W.N_OBJECTS + 1), n)
+        grid[rows, chans, self.objects.reshape(-1)] = on_grid.reshape(-1)
+        grid[self._arange, N_CHANNELS - 1, self.pos] = 1
+        inventory = np.concatenate([self.status == 1, self.status == 2], axis=1)
+        direction = np.zeros((n, 4), dtype=np.float32)
+        direction[self._arange, self.dir] = 1.0
+        return {
+            "grid": grid.reshape(n, N_CHANNELS, W.SIZE, W.SIZE),
+            "inventory": inventory.astype(np.float32),
+            "direction": direction,
+            "distances": (self._features[1] / W.MAX_DISTANCE).astype(np.float32),
+        }
+
+    def _episode_info(self, info: dict[str, Any], done: np.ndarray) -> None:
+        info["shortest"] = self.shortest.copy()
+        info["_shortest"] = done
+
+    def _reset_info(self, info: dict[str, Any]) -> None:
+        info["shortest"] = self.shortest.copy()
+
+    # ------------------------------------------------------------------ extras
+    def optimal_actions(self) -> np.ndarray:
+        """(num_envs, horizon) int8: the planner's optimal plan for each current episode, from its
+        first step (-1 rows where the formula is unsolvable on the episode's map)."""
+        return self._plans.copy()
+
+    def current_map(self, env_index: int = 0) -> W.CraftMap:
+        """The map environment ``env_index`` started its episode on."""
+        i = env_index
+        return W.CraftMap(
+            self.objects[i].copy(), int(self._start_pos[i]), int(self._start_dir[i])
+        )
+
+    def render(self) -> tuple[np.ndarray, ...] | None:
+        if self.render_mode is None:
+            return None
+        return tuple(self.render_env(i) for i in range(self.num_envs))
+
+    def render_env(self, env_index: int) -> np.ndarray:
+        """An RGB frame (H, W, 3) uint8 of environment ``env_index``: grid, robot, held items,
+        the formula."""
+        from .render import draw
+
+        return draw(self, env_index)
+
+
+class CraftEnv(FormulaEnv):
+    """A single Craft environment: a :class:`CraftVectorEnv` of one (same kwargs)."""
+
+    vector_class = CraftVectorEnv
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 4}

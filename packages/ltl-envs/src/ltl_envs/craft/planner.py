@@ -1,0 +1,182 @@
+"""Exact planner: breadth-first search over (world state x DFA state).
+
+Two stages, so that the expensive part is shared by every formula:
+
+1. :func:`world_graph` (per map, formula-independent): every world state reachable from the start
+   within the horizon, its successor under each action and the 18-bit valuation of that step.
+2. :func:`solve_graph` (per map and DFA): forward, layer ``t`` holds every (world, DFA state)
+   reachable in ``t`` steps without entering a dead DFA state (deduplicated, one parent each);
+   backward, ``A_t`` is the set of layer-``t`` states from which the trace can stay in accepting
+   states through the horizon.
+
+**shortest** is the smallest ``t`` with ``A_t`` non-empty: the earliest step at which the formula can
+be satisfied *and kept satisfied* until step T. It is what the reward pays for (+1 per accepting
+step) and the yardstick for an agent's optimality gap. A map is solvable iff ``A_T`` is non-empty.
+Both stages are exact (no sampling), so "unsolvable" means no action sequence of ``horizon`` steps
+is accepted on that map.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from ltl_datagen.automaton import DFA
+
+from . import world as W
+
+
+@dataclass(frozen=True)
+class WorldGraph:
+    """Reachable world states of one map: ``next`` (S, 5) int32 (-1 beyond the horizon) and
+    ``valuation`` (S, 5) int32 over :data:`~ltl_envs.craft.world.ALPHABET`; state 0 = start."""
+
+    next: np.ndarray
+    valuation: np.ndarray
+
+
+@dataclass(frozen=True)
+class Solution:
+    """An optimal plan: ``actions`` (horizon,) and the step from which it stays accepting."""
+
+    actions: list[int]
+    shortest: int
+
+
+def world_graph(world_map: W.CraftMap, horizon: int) -> WorldGraph:
+    """Breadth-first enumeration of the world states reachable within ``horizon`` steps."""
+    index = np.full(W.N_WORLD_IDS, -1, dtype=np.int64)
+    objects = world_map.objects[None]
+    front = W.WorldBatch(
+        objects, np.array([world_map.robot]), np.array([world_map.direction]),
+        np.zeros((1, W.N_RESOURCES), dtype=np.int64),
+    )
+    index[front.world_id()] = 0
+    count = 1
+    nexts: list[np.ndarray] = []
+    vals: list[np.ndarray] = []
+    for _ in range(horizon):
+        n = front.pos.size
+        if n == 0:
+            break
+        before = W.features(front)
+        rep = np.repeat(np.arange(n), 5)
+        a = np.tile(np.arange(5, dtype=np.int64), n)
+        big = W.WorldBatch(np.broadcast_to(objects, (n * 5, W.N_OBJECTS)), front.pos[rep],
+                           front.dir[rep], front.status[rep])
+        after_w = W.step(big, a)
+        val = W.transition_valuations(tuple(x[rep] for x in before), W.features(after_w))
+        ids = after_w.world_id()
+        new = index[ids] < 0
+        # Number the new ids in first-seen order.
+        new_ids = ids[new]
+        uniq, first = np.unique(new_ids, return_index=True)
+        uniq = uniq[np.argsort(first)]
+        index[uniq] = np.arange(count, count + uniq.size)
+        count += uniq.size
+        nexts.append(index[ids].reshape(n, 5))
+        vals.append(val.reshape(n, 5))
+        sel = np.isin(ids, uniq)
+        _, keep = np.unique(ids[sel], return_index=True)
+        keep = np.flatnonzero(sel)[np.sort(keep)]
+        # keep is ordered as uniq (first-seen), matching the numbering above.
+        front = W.WorldBatch(np.broadcast_to(objects, (keep.size, W.N_OBJECTS)),
+                             after_w.pos[keep], after_w.dir[keep], after_w.status[keep])
+    nxt = np.full((count, 5), -1, dtype=np.int32)
+    valuation = np.zeros((count, 5), dtype=np.int32)
+    expanded = sum(x.shape[0] for x in nexts)
+    if expanded:
+        nxt[:expanded] = np.concatenate(nexts)
+        valuation[:expanded] = np.concatenate(vals)
+    return WorldGraph(nxt, valuation)
+
+
+def local_valuations(graph: WorldGraph, dfa: DFA) -> np.ndarray:
+    """Each (world, action) step's valuation restricted to the DFA's propositions, (S, 5)."""
+    g = dfa.gather_bits(W.ALPHABET)
+    v = graph.valuation.astype(np.int64)
+    out = np.zeros(v.shape, dtype=np.int64)
+    for i, b in enumerate(g.tolist()):
+        out |= ((v >> b) & 1) << i
+    return out
+
+
+def solve_graph(graph: WorldGraph, dfa: DFA, horizon: int) -> Solution | None:
+    """Optimal plan on one map's world graph, or None if no plan of ``horizon`` steps exists."""
+    local = local_valuations(graph, dfa)
+    table = dfa.table.astype(np.int64)
+    dead, acc = dfa.dead, dfa.accepting
+    n_q = dfa.n_states
+    stamp = np.empty(graph.next.shape[0] * n_q, dtype=np.int64)
+    # Forward layers as (world, q, parent, action, key).
+    w = np.zeros(1, dtype=np.int64)
+    q = np.zeros(1, dtype=np.int64)
+    layers = [(w, q, np.full(1, -1), np.full(1, -1), w * n_q + q)]
+    for _ in range(horizon):
+        w, q = layers[-1][0], layers[-1][1]
+        nw = graph.next[w].astype(np.int64).reshape(-1)
+        nq = table[np.repeat(q, 5), local[w].reshape(-1)]
+        parent = np.repeat(np.arange(w.size), 5)
+        a = np.tile(np.arange(5), w.size)
+        alive = ~dead[nq]
+        nw, nq, parent, a = nw[alive], nq[alive], parent[alive], a[alive]
+        key = nw * n_q + nq
+        ar = np.arange(key.size)
+        stamp[key] = ar
+        first = stamp[key] == ar
+        layers.append((nw[first], nq[first], parent[first], a[first], key[first]))
+        if not first.any():
+            return None
+    # Backward: chains[t] = (indices into layer t, successor index into chains[t+1], action).
+    a_idx = np.flatnonzero(acc[layers[horizon][1]])
+    if a_idx.size == 0:
+        return None
+    chains = {horizon: (a_idx, a_idx, a_idx)}
+    t0 = horizon
+    for t in range(horizon - 1, 0, -1):
+        w, q = layers[t][0], layers[t][1]
+        cand = np.flatnonzero(acc[q])
+        if cand.size == 0:
+            break
+        nxt_keys = layers[t + 1][4][chains[t + 1][0]]
+        order = np.argsort(nxt_keys)
+        sorted_keys = nxt_keys[order]
+        nw = graph.next[w[cand]].astype(np.int64).reshape(-1)
+        nq = table[np.repeat(q[cand], 5), local[w[cand]].reshape(-1)]
+        key = nw * n_q + nq
+        at = np.minimum(np.searchsorted(sorted_keys, key), sorted_keys.size - 1)
+        hit = (sorted_keys[at] == key) & (nw >= 0)
+        if not hit.any():
+            break
+        src = np.repeat(cand, 5)[hit]
+        a = np.tile(np.arange(5), cand.size)[hit]
+        succ = order[at[hit]]
+        uniq, first = np.unique(src, return_index=True)
+        chains[t] = (uniq, succ[first], a[first])
+        t0 = t
+    node = int(chains[t0][0][0])
+    prefix = []
+    for t in range(t0, 0, -1):
+        prefix.append(int(layers[t][3][node]))
+        node = int(layers[t][2][node])
+    actions = prefix[::-1]
+    j = 0
+    for t in range(t0, horizon):
+        actions.append(int(chains[t][2][j]))
+        j = int(chains[t][1][j])
+    return Solution(actions, t0)
+
+
+def solve(world_map: W.CraftMap, dfa: DFA, horizon: int) -> Solution | None:
+    """An optimal plan for one map, or None if no action sequence satisfies the formula."""
+    return solve_graph(world_graph(world_map, horizon), dfa, horizon)
+
+
+def plan(world_map: W.CraftMap, dfa: DFA, horizon: int) -> list[int] | None:
+    """An optimal action sequence of length ``horizon`` (see module docstring), or None.
+
+    ``dfa`` must be over the transformed formula's propositions (closer-until applied), e.g.
+    ``CraftVectorEnv.bank.dfa(position)`` or :func:`ltl_envs.craft.closer.compile_craft`.
+    """
+    s = solve(world_map, dfa, horizon)
+    return None if s is None else s.actions

@@ -1,0 +1,273 @@
+"""Craft env: conformance, closer-until, planner optimality/soundness, oracle agreement, errors."""
+
+from __future__ import annotations
+
+from importlib.metadata import entry_points
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+from ltl_datagen.automaton import compile_formula
+from ltl_datagen.corpus import write_formula_list
+from ltl_datagen.domains import CRAFT
+from ltl_datagen.formula import Formula, parse
+from ltl_datagen.semantics import holds
+
+from ltl_envs import CraftEnv, CraftVectorEnv
+from ltl_envs.craft import planner
+from ltl_envs.craft import world as W
+from ltl_envs.craft.closer import closer_until
+from ltl_envs.craft.env import compile_craft
+from ltl_envs.errors import ActionError, CorpusDomainError, FormulaTransformError
+from ltl_envs.solvability import craft_solvable
+
+
+def _trace_sets(valuations):
+    return [{p for b, p in enumerate(W.ALPHABET) if (int(v) >> b) & 1} for v in valuations]
+
+
+def test_single_craft_env_passes_gymnasium_checker(craft_corpus):
+    env = gym.make("ltl_envs/Craft-v0", corpus=craft_corpus, render_mode="rgb_array")
+    check_env(env.unwrapped)
+    env.reset(seed=0)
+    frame = env.render()
+    assert frame.ndim == 3 and frame.shape[2] == 3 and frame.dtype == np.uint8
+
+
+def test_make_vec_craft_observation_layout(craft_corpus):
+    env = gym.make_vec("ltl_envs/Craft-v0", num_envs=6, vectorization_mode="vector_entry_point",
+                       corpus=craft_corpus, split="train")
+    assert isinstance(env, CraftVectorEnv)
+    obs, info = env.reset(seed=0)
+    assert env.observation_space.contains(obs)
+    assert obs["grid"].shape == (6, 11, 7, 7)
+    assert (obs["grid"][:, 10].reshape(6, -1).sum(1) == 1).all()  # one robot
+    assert (obs["grid"][:, 0].reshape(6, -1).sum(1) == 24).all()  # the wall ring
+    assert obs["direction"].sum(1).tolist() == [1.0] * 6
+    assert "closer_gem" in env.vocabulary and env.vocabulary["closer_gem"] > env.vocabulary["gem"]
+    assert (info["shortest"] >= 1).all()
+
+
+def _polarities(f: Formula, positive=True):
+    if f.is_ap:
+        yield f.name, positive
+    for c in f.children:
+        yield from _polarities(c, positive != (f.op == "!"))
+
+
+@pytest.mark.parametrize("text", [
+    "F gem", "!gem", "G !grass & F factory", "!(tree & !gold) U bin", "F (gem & F !gem)",
+    "G (!(silver | !tree))",
+])
+def test_closer_until_rewrites_exactly_the_positive_occurrences(text):
+    f = parse(text, CRAFT)
+    g = closer_until(f)
+    positive = [p for p, pos in _polarities(f) if pos]
+    rewritten = [n for n in g.walk() if n.op == "U" and n.children[0].is_ap
+                 and n.children[0].name == f"closer_{n.children[1].name}"]
+    assert sorted(n.children[1].name for n in rewritten) == sorted(positive)
+    assert g.size == f.size + 2 * len(positive)
+    # Negative occurrences stay bare: removing the rewrites gives the formula back.
+    undo = {f"closer_{p}": None for p in CRAFT.propositions}
+    assert _undo(g, undo) == f
+
+
+def _undo(g: Formula, names) -> Formula:
+    if g.op == "U" and g.children[0].is_ap and g.children[0].name in names:
+        return g.children[1]
+    if g.is_ap:
+        return g
+    return Formula(g.op, tuple(_undo(c, names) for c in g.children))
+
+
+def test_closer_until_refuses_operators_without_polarity():
+    with pytest.raises(FormulaTransformError, match="polarity"):
+        closer_until(parse("gem <-> tree", CRAFT))
+
+
+def test_vector_craft_env_matches_single_envs_step_for_step(craft_corpus):
+    n, seed = 3, 11
+    vec = CraftVectorEnv(craft_corpus, "train", n)
+    singles = [CraftEnv(craft_corpus, "train") for _ in range(n)]
+    vobs, _ = vec.reset(seed=seed)
+    sobs = [s.reset(seed=seed + i)[0] for i, s in enumerate(singles)]
+    rng = np.random.default_rng(0)
+    for _ in range(60):
+        for i in range(n):
+            for key in vobs:
+                np.testing.assert_array_equal(vobs[key][i], sobs[i][key])
+        actions = rng.integers(0, 5, n)
+        vobs, vr, vterm, _, vinfo = vec.step(actions)
+        for i, s in enumerate(singles):
+            o, r, term, _, info = s.step(actions[i])
+            assert r == pytest.approx(float(vr[i])) and term == bool(vterm[i])
+            assert info["shortest"] == vinfo["shortest"][i]
+            if term:
+                o, _ = s.reset()
+            sobs[i] = o
+
+
+def test_planner_solutions_succeed_in_the_env_and_reach_acceptance_at_shortest(craft_corpus):
+    env = CraftVectorEnv(craft_corpus, "train", 64, seed=2)
+    env.reset()
+    plans = env.optimal_actions()
+    shortest = env.shortest.copy()
+    first_lasting = np.full(64, -1)
+    for t in range(env.horizon):
+        _, _, term, _, info = env.step(plans[:, t].astype(np.int64))
+        acc = env.bank.accepting(env.f, info["dfa_state"]) if not term.any() else None
+        if acc is not None:
+            first_lasting = np.where(acc & (first_lasting < 0), t + 1, first_lasting)
+            first_lasting = np.where(~acc, -1, first_lasting)
+    assert term.all() and info["success"].all()
+    # The plan's first step of lasting acceptance is exactly the planner's "shortest" (checked on
+    # steps before T, where the DFA state is still observable without reset).
+    seen = first_lasting >= 0
+    assert (first_lasting[seen] == shortest[seen]).all()
+
+
+def test_shortest_is_optimal_against_exhaustive_random_search(craft_corpus):
+    env = CraftVectorEnv(craft_corpus, "train", 1, seed=0)
+    f = parse("F (gold & F workbench)", CRAFT)
+    dfa = compile_craft(closer_until(f))
+    world_map = env.maps.map(3)
+    sol = planner.solve(world_map, dfa, 15)
+    assert sol is not None
+    best = _random_search(world_map, dfa, 15, 4000, np.random.default_rng(0), first_lasting=True)
+    assert best >= sol.shortest
+
+
+def _random_search(world_map, dfa, horizon, n, rng, first_lasting=False):
+    """Simulate n random action sequences; return the best first-lasting-acceptance step (or the
+    number of accepted traces when first_lasting is False), judged by the LTLf oracle."""
+    actions = rng.integers(0, 5, (n, horizon))
+    # Bias half of them towards moving straight, which random search otherwise rarely does.
+    actions[: n // 2] = np.repeat(rng.integers(0, 5, (n // 2, horizon // 3 + 1)), 3, axis=1)[
+        :, :horizon]
+    w = W.WorldBatch(np.repeat(world_map.objects[None], n, 0), np.full(n, world_map.robot),
+                     np.full(n, world_map.direction), np.zeros((n, 4), dtype=np.int64))
+    feats = W.features(w)
+    vals = []
+    for t in range(horizon):
+        w = W.step(w, actions[:, t])
+        after = W.features(w)
+        vals.append(W.transition_valuations(feats, after))
+        feats = after
+    vals = np.stack(vals, 1)
+    local = dfa.local_valuations(vals, W.ALPHABET)
+    state = np.zeros(n, dtype=np.int64)
+    lasting = np.full(n, -1)
+    for t in range(horizon):
+        state = dfa.table[state, local[:, t]]
+        acc = dfa.accepting[state]
+        lasting = np.where(acc & (lasting < 0), t + 1, np.where(acc, lasting, -1))
+    accepted = dfa.accepting[state]
+    if first_lasting:
+        return int(lasting[accepted].min()) if accepted.any() else 99
+    return int(accepted.sum()), vals
+
+
+def test_unsolvable_map_is_never_solved_by_random_search():
+    f = parse("G gem", CRAFT)
+    g = closer_until(f)
+    dfa = compile_craft(g)
+    bank_u = __import__("ltl_envs.craft.maps", fromlist=["MapBank"]).MapBank(15, bank_size=40)
+    unsolvable = [j for j in range(40) if planner.solve(bank_u.map(j), dfa, 15) is None]
+    solvable = [j for j in range(40) if j not in unsolvable]
+    assert unsolvable and solvable
+    rng = np.random.default_rng(1)
+    for j in unsolvable[:5]:
+        count, vals = _random_search(bank_u.map(j), dfa, 15, 3000, rng)
+        assert count == 0
+        # ... and the textbook evaluator agrees on a sample of the traces.
+        for v in vals[:30]:
+            assert not holds(g, _trace_sets(v))
+
+
+def test_rewards_and_success_agree_with_ltlf_oracle(craft_corpus):
+    n = 32
+    env = CraftVectorEnv(craft_corpus, "train", n, seed=4)
+    env.reset()
+    rng = np.random.default_rng(3)
+    traces = [[] for _ in range(n)]
+    episodes = successes = 0
+    while episodes < 1000:
+        # Half the time follow the plan so that successes occur.
+        plan_a = env.optimal_actions()[np.arange(n), np.minimum(env.t, env.horizon - 1)]
+        actions = np.where(rng.random(n) < 0.5, plan_a, rng.integers(0, 5, n)).astype(np.int64)
+        formulas = [env.run_formula(i) for i in range(n)]
+        _, _, term, _, info = env.step(actions)
+        for i in range(n):
+            traces[i].append(int(info["valuation"][i]))
+            if term[i]:
+                sets = _trace_sets(traces[i])
+                if info["violation"][i]:
+                    assert not holds(formulas[i], sets)
+                    assert len(sets) <= env.horizon
+                else:
+                    assert len(sets) == env.horizon
+                    assert bool(info["success"][i]) == holds(formulas[i], sets)
+                successes += int(info["success"][i])
+                traces[i] = []
+                episodes += 1
+    assert successes > 50
+
+
+def test_valuation_bits_match_the_observation(craft_corpus):
+    env = CraftVectorEnv(craft_corpus, "train", 16, seed=0, autoreset=False)
+    obs, _ = env.reset()
+    rng = np.random.default_rng(0)
+    for _ in range(10):
+        obs, _, term, _, info = env.step(rng.integers(0, 5, 16))
+        held_bits = (info["valuation"][:, None] >> np.arange(5, 9)) & 1
+        np.testing.assert_array_equal(held_bits, obs["inventory"][:, :4])
+        adjacent = (info["valuation"][:, None] >> np.arange(5)) & 1
+        np.testing.assert_array_equal(adjacent, np.isclose(obs["distances"][:, :5] * 8, 1))
+        if term.any():
+            break
+
+
+def test_unsolvable_formula_is_reported_and_served_as_failure(tmp_path):
+    path = tmp_path / "hard.parquet"
+    write_formula_list(path, {"train": ["G gem & G !gem", "F tree"]}, CRAFT)
+    env = CraftVectorEnv(str(path), "train", 8, selection="sequential", seed=0, map_tries=8)
+    env.reset()
+    bad_id = int(env.bank.ids[0])
+    assert env.unsolvable == {bad_id: 8}
+    assert (env.shortest[env.f == 0] == -1).all()
+    _, _, term, _, info = env.step(np.zeros(8, dtype=np.int64))
+    assert not info["success"][env.bank.ids[0] == info["formula_id"]].any()
+
+
+def test_craft_bad_inputs_are_clear_errors(symbol_corpus, craft_corpus):
+    with pytest.raises(CorpusDomainError, match="'symbol' corpus"):
+        CraftVectorEnv(symbol_corpus, "train", 2)
+    env = CraftVectorEnv(craft_corpus, "train", 2, seed=0)
+    env.reset()
+    with pytest.raises(ActionError, match=r"0\.\.4"):
+        env.step(np.array([0, 5]))
+    with pytest.raises(ActionError, match="shape"):
+        env.step(np.array([0]))
+
+
+def test_solvability_entry_point_is_discoverable_and_deterministic():
+    (ep,) = [e for e in entry_points(group="ltl_datagen.solvability") if e.name == "craft"]
+    check = ep.load()
+    assert check is craft_solvable
+    f = parse("F (gold & F workbench)", CRAFT)
+    assert check(f, horizon=15, n_maps=4, seed=0) is True
+    assert check(parse("G gem & G !gem", CRAFT), horizon=15, n_maps=4, seed=0) is False
+    g = parse("G gem", CRAFT)
+    assert {check(g, horizon=15, n_maps=2, seed=s) for s in range(3)} == {
+        check(g, horizon=15, n_maps=2, seed=s) for s in range(3)
+    }
+
+
+def test_compiled_transformed_dfa_matches_oracle_on_random_traces():
+    g = closer_until(parse("(tree U gold) & G !bin", CRAFT))
+    dfa = compile_formula(g, tuple(p for p in W.ALPHABET if p in g.propositions()))
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        trace = [{p for p in dfa.propositions if rng.random() < 0.4} for _ in range(6)]
+        assert dfa.accepts(trace) == holds(g, trace)
