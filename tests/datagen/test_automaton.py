@@ -10,13 +10,14 @@ import pytest
 
 from ltl_datagen.automaton import DFA, compile_formula, minimize
 from ltl_datagen.counting import accepted_count
-from ltl_datagen.domains import SYMBOL
 from ltl_datagen.formula import Formula, parse
 from ltl_datagen.semantics import holds
 
 
 def _all_traces(props, max_len):
-    vals = [frozenset(p for i, p in enumerate(props) if (v >> i) & 1) for v in range(1 << len(props))]
+    vals = [
+        frozenset(p for i, p in enumerate(props) if (v >> i) & 1) for v in range(1 << len(props))
+    ]
     for n in range(1, max_len + 1):
         yield from itertools.product(vals, repeat=n)
 
@@ -56,18 +57,26 @@ def test_tables_are_complete_minimal_and_canonical():
     assert a == b  # equivalent formulas, identical tables (BFS numbering, state 0 initial)
     for text in ("G(a -> X b) & F c", "a U (b U c)", "F(a & X(b & X c))", "X false"):
         d = compile_formula(parse(text))
-        t, acc = minimize(d.table, d.accepting)
+        t, _ = minimize(d.table, d.accepting)
         assert t.shape == d.table.shape and np.array_equal(t, d.table)
         assert d.table.min() >= 0 and d.table.max() < d.n_states
 
 
 def test_weak_and_strong_next_and_last_position():
     k = 2
-    assert [accepted_count(compile_formula("X a", ("a", "b")), n, k) for n in (1, 2, 3)] == [4, 8, 32]
+    assert [accepted_count(compile_formula("X a", ("a", "b")), n, k) for n in (1, 2, 3)] == [
+        4,
+        8,
+        32,
+    ]
     assert [accepted_count(compile_formula("X[!] a", ("a", "b")), n, k) for n in (1, 2)] == [0, 8]
     assert [accepted_count(compile_formula("X false", ("a", "b")), n, k) for n in (1, 2)] == [4, 0]
     assert [accepted_count(compile_formula("G(a -> X b)"), n, k) for n in (1, 2, 3, 4)] == [
-        4, 12, 36, 108]
+        4,
+        12,
+        36,
+        108,
+    ]
 
 
 def test_dead_states_are_exactly_those_that_cannot_accept():
@@ -105,8 +114,13 @@ def _mona_counts(text: str, horizons, tmp_path) -> list[int]:
     program = MonaProgram(formula).mona_program()
     path = tmp_path / "f.mona"
     path.write_text(program)
-    out = subprocess.run(["mona", "-q", "-u", "-w", str(path)], capture_output=True, text=True,
-                         timeout=60, check=True).stdout
+    out = subprocess.run(
+        ["mona", "-q", "-u", "-w", str(path)],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=True,
+    ).stdout
     free = re.search(r"free variables: (.*)", out)
     nvars = len(free.group(1).split()) if free else 0
     init = int(re.search(r"Initial state: (\d+)", out).group(1))

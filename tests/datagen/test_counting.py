@@ -20,8 +20,11 @@ def test_sampler_is_uniform_over_accepted_traces():
     f = parse("a U (b & X c)")
     dfa = compile_formula(f, ("a", "b", "c"))
     horizon = 3
-    accepted = [t for t in itertools.product(range(8), repeat=horizon)
-                if holds(f, [{p for i, p in enumerate("abc") if (v >> i) & 1} for v in t])]
+    accepted = [
+        t
+        for t in itertools.product(range(8), repeat=horizon)
+        if holds(f, [{p for i, p in enumerate("abc") if (v >> i) & 1} for v in t])
+    ]
     assert accepted_count(dfa, horizon, 3) == len(accepted)
     n = 40 * len(accepted)
     draws = sample_accepted(dfa, horizon, ABC, n, seed=3)

@@ -80,7 +80,7 @@ def test_malformed_formula_error_names_the_column(text, column):
 def test_empty_formula_and_unknown_proposition_and_sere_are_clear_errors():
     with pytest.raises(FormulaSyntaxError, match="empty"):
         parse("   ")
-    with pytest.raises(UnknownPropositionError, match="'z'.*symbol domain"):
+    with pytest.raises(UnknownPropositionError, match=r"'z'.*symbol domain"):
         parse("F z", SYMBOL)
     with pytest.raises(UnsupportedFormulaError, match="SERE"):
         parse("{a;b}[]-> c")

@@ -1,4 +1,4 @@
-"""The tree sampler is uniform over labelled trees of each size (chi-square against exact counts)."""
+"""The tree sampler is uniform over labelled trees of a size (chi-square against exact counts)."""
 
 import itertools
 from collections import Counter
@@ -58,5 +58,7 @@ def test_mixed_sizes_have_the_requested_sizes_and_valid_children():
 def test_same_seed_same_trees():
     a = sample_trees(np.arange(1, 11), SYMBOL, np.random.default_rng(5))
     b = sample_trees(np.arange(1, 11), SYMBOL, np.random.default_rng(5))
-    assert all(np.array_equal(x, y) for x, y in zip(
-        (a.arity, a.label, a.left, a.right), (b.arity, b.label, b.left, b.right)))
+    assert all(
+        np.array_equal(x, y)
+        for x, y in zip((a.arity, a.label, a.left, a.right), (b.arity, b.label, b.left, b.right))
+    )

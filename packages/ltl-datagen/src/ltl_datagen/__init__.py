@@ -18,7 +18,19 @@ from .formula import Formula, node_vocabulary, parse
 __version__ = "0.1.0"
 
 __all__ = [
-    "CRAFT", "DFA", "SYMBOL", "Corpus", "CorpusError", "Domain", "Formula", "FormulaRecord",
-    "FormulaSyntaxError", "LtlDatagenError", "compile_formula", "get_domain", "node_vocabulary",
-    "parse", "read_corpus",
+    "CRAFT",
+    "DFA",
+    "SYMBOL",
+    "Corpus",
+    "CorpusError",
+    "Domain",
+    "Formula",
+    "FormulaRecord",
+    "FormulaSyntaxError",
+    "LtlDatagenError",
+    "compile_formula",
+    "get_domain",
+    "node_vocabulary",
+    "parse",
+    "read_corpus",
 ]

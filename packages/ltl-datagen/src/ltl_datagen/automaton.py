@@ -43,7 +43,8 @@ class DFA:
         accepting = np.ascontiguousarray(self.accepting, dtype=bool)
         if table.ndim != 2 or table.shape[1] != 1 << len(self.propositions):
             raise LtlDatagenError(
-                f"DFA table has shape {table.shape}, expected (states, {1 << len(self.propositions)})"
+                f"DFA table has shape {table.shape}, "
+                f"expected (states, {1 << len(self.propositions)})"
             )
         if accepting.shape != (table.shape[0],):
             raise LtlDatagenError("DFA accepting mask does not match the number of states")
@@ -80,10 +81,14 @@ class DFA:
         """For each local proposition, its bit position in valuations over ``alphabet``."""
         missing = [p for p in self.propositions if p not in alphabet]
         if missing:
-            raise LtlDatagenError(f"propositions {missing} are not in the alphabet {list(alphabet)}")
+            raise LtlDatagenError(
+                f"propositions {missing} are not in the alphabet {list(alphabet)}"
+            )
         return np.array([list(alphabet).index(p) for p in self.propositions], dtype=np.int64)
 
-    def local_valuations(self, valuations: np.ndarray, alphabet: Sequence[str] | Domain) -> np.ndarray:
+    def local_valuations(
+        self, valuations: np.ndarray, alphabet: Sequence[str] | Domain
+    ) -> np.ndarray:
         """Map valuations over ``alphabet`` (ints, any shape) to this DFA's local valuations."""
         names = alphabet.propositions if isinstance(alphabet, Domain) else alphabet
         bits = self.gather_bits(names)
@@ -100,7 +105,7 @@ class DFA:
 
     # ------------------------------------------------------------------ running
     def run(self, local_trace: np.ndarray) -> np.ndarray:
-        """Final states after reading traces of local valuations, shape ``(..., T)`` -> ``(...)``."""
+        """Final states after reading traces of local valuations: ``(..., T)`` -> ``(...)``."""
         trace = np.asarray(local_trace, dtype=np.int64)
         state = np.zeros(trace.shape[:-1], dtype=np.int64)
         for t in range(trace.shape[-1]):
@@ -274,9 +279,7 @@ def _spot_to_dfa(f_spot, propositions: tuple[str, ...]) -> tuple[np.ndarray, np.
     return minimize(table, accepting)
 
 
-def compile_formula(
-    formula: Formula | str, propositions: Sequence[str] | None = None
-) -> DFA:
+def compile_formula(formula: Formula | str, propositions: Sequence[str] | None = None) -> DFA:
     """The minimal complete DFA of ``formula`` under LTLf semantics.
 
     ``propositions`` fixes the local valuation bits; by default the formula's own propositions in

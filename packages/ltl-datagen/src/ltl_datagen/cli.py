@@ -33,45 +33,141 @@ def main() -> None:
 
 
 @main.command()
-@click.option("--domain", type=click.Choice(["symbol", "craft"]), default="symbol", show_default=True)
-@click.option("--n", "n_train", type=click.IntRange(min=0), default=10_000, show_default=True,
-              help="Training formulas (generated in diversity pairs).")
-@click.option("--n-test", type=click.IntRange(min=0), default=1_000, show_default=True,
-              help="Formulas in each test split (test-in is drawn from train).")
-@click.option("-o", "--output", type=click.Path(dir_okay=False, path_type=Path), default=None,
-              help="Corpus file [default: DOMAIN.parquet].")
+@click.option(
+    "--domain", type=click.Choice(["symbol", "craft"]), default="symbol", show_default=True
+)
+@click.option(
+    "--n",
+    "n_train",
+    type=click.IntRange(min=0),
+    default=10_000,
+    show_default=True,
+    help="Training formulas (generated in diversity pairs).",
+)
+@click.option(
+    "--n-test",
+    type=click.IntRange(min=0),
+    default=1_000,
+    show_default=True,
+    help="Formulas in each test split (test-in is drawn from train).",
+)
+@click.option(
+    "-o",
+    "--output",
+    type=click.Path(dir_okay=False, path_type=Path),
+    default=None,
+    help="Corpus file [default: DOMAIN.parquet].",
+)
 @click.option("--seed", type=int, default=0, show_default=True)
-@click.option("--horizon", type=click.IntRange(1, 31), default=15, show_default=True,
-              help="Trace length T at which acceptance is counted.")
-@click.option("--train-sizes", default="1-10", show_default=True,
-              help="Element range (operators + propositions) of training formulas.")
-@click.option("--test-sizes", default="1-10,11-15,16-20", show_default=True,
-              help="Comma-separated element ranges of the out-of-domain test splits.")
-@click.option("--size-prior", type=click.Choice(["uniform", "trees"]), default="uniform",
-              show_default=True, help="Size distribution: uniform over sizes, or over all trees.")
-@click.option("--max-accept-ratio", type=click.FloatRange(0, 1), default=1e-3, show_default=True,
-              help="Reject formulas accepting more than this share of traces (paper: 1e-6).")
-@click.option("--reject-constant/--allow-constant", default=True, show_default=True,
-              help="Reject formulas that some constant sequence satisfies.")
-@click.option("--diversity-samples", type=click.IntRange(min=1), default=100, show_default=True,
-              help="Uniform accepted traces of A checked against its mutant B.")
-@click.option("--max-overlap", type=click.FloatRange(0, 1), default=0.1, show_default=True,
-              help="Reject B if it accepts more than this share of A's sampled traces.")
-@click.option("--mutation-tries", type=click.IntRange(min=1), default=30, show_default=True,
-              help="Mutants tried per A before restarting from a new A.")
-@click.option("--batch-size", type=click.IntRange(min=1), default=8192, show_default=True,
-              help="Candidates per task (the unit of parallel work and of resuming).")
-@click.option("--craft-maps", type=click.IntRange(min=1), default=4, show_default=True,
-              help="Craft: random maps on which a formula must be solvable (one suffices).")
-@click.option("-j", "--jobs", type=int, default=1, show_default=True,
-              help="Parallel workers (-1: all cores). Output does not depend on it.")
+@click.option(
+    "--horizon",
+    type=click.IntRange(1, 31),
+    default=15,
+    show_default=True,
+    help="Trace length T at which acceptance is counted.",
+)
+@click.option(
+    "--train-sizes",
+    default="1-10",
+    show_default=True,
+    help="Element range (operators + propositions) of training formulas.",
+)
+@click.option(
+    "--test-sizes",
+    default="1-10,11-15,16-20",
+    show_default=True,
+    help="Comma-separated element ranges of the out-of-domain test splits.",
+)
+@click.option(
+    "--size-prior",
+    type=click.Choice(["uniform", "trees"]),
+    default="uniform",
+    show_default=True,
+    help="Size distribution: uniform over sizes, or over all trees.",
+)
+@click.option(
+    "--max-accept-ratio",
+    type=click.FloatRange(0, 1),
+    default=1e-3,
+    show_default=True,
+    help="Reject formulas accepting more than this share of traces (paper: 1e-6).",
+)
+@click.option(
+    "--reject-constant/--allow-constant",
+    default=True,
+    show_default=True,
+    help="Reject formulas that some constant sequence satisfies.",
+)
+@click.option(
+    "--diversity-samples",
+    type=click.IntRange(min=1),
+    default=100,
+    show_default=True,
+    help="Uniform accepted traces of A checked against its mutant B.",
+)
+@click.option(
+    "--max-overlap",
+    type=click.FloatRange(0, 1),
+    default=0.1,
+    show_default=True,
+    help="Reject B if it accepts more than this share of A's sampled traces.",
+)
+@click.option(
+    "--mutation-tries",
+    type=click.IntRange(min=1),
+    default=30,
+    show_default=True,
+    help="Mutants tried per A before restarting from a new A.",
+)
+@click.option(
+    "--batch-size",
+    type=click.IntRange(min=1),
+    default=8192,
+    show_default=True,
+    help="Candidates per task (the unit of parallel work and of resuming).",
+)
+@click.option(
+    "--craft-maps",
+    type=click.IntRange(min=1),
+    default=4,
+    show_default=True,
+    help="Craft: random maps on which a formula must be solvable (one suffices).",
+)
+@click.option(
+    "-j",
+    "--jobs",
+    type=int,
+    default=1,
+    show_default=True,
+    help="Parallel workers (-1: all cores). Output does not depend on it.",
+)
 @click.option("--backend", type=click.Choice(["loky", "dask"]), default="loky", show_default=True)
 @click.option("--scheduler", default=None, help="Dask scheduler address for --backend dask.")
 @click.option("--resume", is_flag=True, help="Continue an interrupted run from its shards.")
 @click.option("--force", is_flag=True, help="Overwrite an existing output file.")
-def make(domain, n_train, n_test, output, seed, horizon, train_sizes, test_sizes, size_prior,
-         max_accept_ratio, reject_constant, diversity_samples, max_overlap, mutation_tries,
-         batch_size, craft_maps, jobs, backend, scheduler, resume, force) -> None:
+def make(
+    domain,
+    n_train,
+    n_test,
+    output,
+    seed,
+    horizon,
+    train_sizes,
+    test_sizes,
+    size_prior,
+    max_accept_ratio,
+    reject_constant,
+    diversity_samples,
+    max_overlap,
+    mutation_tries,
+    batch_size,
+    craft_maps,
+    jobs,
+    backend,
+    scheduler,
+    resume,
+    force,
+) -> None:
     """Generate a corpus: train, test-in, and out-of-domain test splits in one Parquet file."""
     from tqdm import tqdm
 
@@ -84,41 +180,70 @@ def make(domain, n_train, n_test, output, seed, horizon, train_sizes, test_sizes
         raise click.ClickException(f"{output} exists; pass --force to overwrite it")
     solvability = find_solvability(domain) if domain == "craft" else None
     if domain == "craft" and solvability is None:
-        click.echo("warning: no Craft solvability check is installed (ltl-envs); the corpus is "
-                   "generated without it and its metadata says so", err=True)
+        click.echo(
+            "warning: no Craft solvability check is installed (ltl-envs); the corpus is "
+            "generated without it and its metadata says so",
+            err=True,
+        )
     config = _run(
         GenerationConfig,
-        domain=domain, n_train=n_train, n_test=n_test, seed=seed,
+        domain=domain,
+        n_train=n_train,
+        n_test=n_test,
+        seed=seed,
         train_sizes=_size_range(train_sizes),
         test_sizes=tuple(_size_range(t) for t in test_sizes.split(",") if t.strip()),
         size_prior=size_prior,
-        hardness=HardnessConfig(horizon=horizon, max_accept_ratio=max_accept_ratio,
-                                reject_constant=reject_constant),
-        diversity=DiversityConfig(samples=diversity_samples, max_overlap=max_overlap,
-                                  tries=mutation_tries),
-        batch_size=batch_size, craft_maps=craft_maps, solvability=solvability,
+        hardness=HardnessConfig(
+            horizon=horizon, max_accept_ratio=max_accept_ratio, reject_constant=reject_constant
+        ),
+        diversity=DiversityConfig(
+            samples=diversity_samples, max_overlap=max_overlap, tries=mutation_tries
+        ),
+        batch_size=batch_size,
+        craft_maps=craft_maps,
+        solvability=solvability,
     )
     progress = lambda **kw: tqdm(unit="formula", dynamic_ncols=True, **kw)
     try:
-        stats = _run(make_corpus, config, output, jobs=jobs, backend=backend,
-                     scheduler=scheduler, resume=resume, progress=progress)
+        stats = _run(
+            make_corpus,
+            config,
+            output,
+            jobs=jobs,
+            backend=backend,
+            scheduler=scheduler,
+            resume=resume,
+            progress=progress,
+        )
     except KeyboardInterrupt:
-        click.echo("\ninterrupted: finished work is kept; rerun the same command with --resume "
-                   "to continue", err=True)
+        click.echo(
+            "\ninterrupted: finished work is kept; rerun the same command with --resume "
+            "to continue",
+            err=True,
+        )
         sys.exit(130)
     total = sum(s["formulas"] for s in stats["splits"].values())
     parts = ", ".join(f"{k} {v['formulas']}" for k, v in stats["splits"].items())
     click.echo(f"wrote {output}: {total} generated formulas in {stats['wall_s']:.1f} s ({parts})")
     for name, s in stats["splits"].items():
         if s.get("shortfall"):
-            click.echo(f"warning: split {name} is short ({s['formulas']} formulas): the filter "
-                       f"rejected everything for {s['tasks']} tasks", err=True)
+            click.echo(
+                f"warning: split {name} is short ({s['formulas']} formulas): the filter "
+                f"rejected everything for {s['tasks']} tasks",
+                err=True,
+            )
 
 
 @main.command()
 @click.argument("corpus", type=click.Path(path_type=Path))
-@click.option("--probe-formulas", type=click.IntRange(min=0), default=500, show_default=True,
-              help="Formulas per split whose sampled traces probe the best blind agent.")
+@click.option(
+    "--probe-formulas",
+    type=click.IntRange(min=0),
+    default=500,
+    show_default=True,
+    help="Formulas per split whose sampled traces probe the best blind agent.",
+)
 @click.option("--seed", type=int, default=0, show_default=True)
 @click.option("--json", "as_json", is_flag=True, help="Print JSON instead of tables.")
 def stats(corpus, probe_formulas, seed, as_json) -> None:
@@ -135,20 +260,30 @@ def stats(corpus, probe_formulas, seed, as_json) -> None:
         return
     params = c.meta.get("params", {})
     hard = params.get("hardness", {})
-    click.echo(f"{corpus}: domain {c.domain.name}, horizon {c.horizon}, {len(c)} rows; "
-               f"max accept ratio {hard.get('max_accept_ratio', '?')}, reject constant "
-               f"{hard.get('reject_constant', '?')}, solvability "
-               f"{c.meta.get('stats', {}).get('solvability', 'n/a')}")
+    click.echo(
+        f"{corpus}: domain {c.domain.name}, horizon {c.horizon}, {len(c)} rows; "
+        f"max accept ratio {hard.get('max_accept_ratio', '?')}, reject constant "
+        f"{hard.get('reject_constant', '?')}, solvability "
+        f"{c.meta.get('stats', {}).get('solvability', 'n/a')}"
+    )
     click.echo(format_table(rows, c.domain.propositions))
 
 
 @main.command()
 @click.argument("formula")
-@click.option("--corpus", type=click.Path(path_type=Path), default=None,
-              help="Read FORMULA as a row id of this corpus.")
-@click.option("--domain", type=click.Choice(["symbol", "craft"]), default=None,
-              help="Count over this domain's alphabet [default: the formula's propositions, or "
-                   "symbol if they all belong to it].")
+@click.option(
+    "--corpus",
+    type=click.Path(path_type=Path),
+    default=None,
+    help="Read FORMULA as a row id of this corpus.",
+)
+@click.option(
+    "--domain",
+    type=click.Choice(["symbol", "craft"]),
+    default=None,
+    help="Count over this domain's alphabet [default: the formula's propositions, or "
+    "symbol if they all belong to it].",
+)
 @click.option("--horizon", type=click.IntRange(1, 200), default=15, show_default=True)
 def show(formula, corpus, domain, horizon) -> None:
     """Print a formula's parse tree, canonical form, DFA and exact accepted count."""

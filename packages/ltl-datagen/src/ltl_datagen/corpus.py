@@ -136,8 +136,12 @@ def tree_from_arrays(ops: Sequence[str], left: Sequence[int], right: Sequence[in
 
 
 def write_corpus(
-    path: str | Path, records: Sequence[FormulaRecord | dict[str, Any]], domain: Domain,
-    horizon: int, params: dict[str, Any], stats: dict[str, Any],
+    path: str | Path,
+    records: Sequence[FormulaRecord | dict[str, Any]],
+    domain: Domain,
+    horizon: int,
+    params: dict[str, Any],
+    stats: dict[str, Any],
 ) -> None:
     """Write a corpus atomically: a temporary file in the target folder, then a rename.
 
@@ -225,9 +229,15 @@ def record_from_row(row: dict[str, Any]) -> FormulaRecord:
     dfa = DFA(props, table, np.asarray(row["dfa_accepting"], dtype=bool))
     formula = tree_from_arrays(row["tree_ops"], row["tree_left"], row["tree_right"])
     return FormulaRecord(
-        id=row["id"], split=row["split"], formula=formula, dfa=dfa,
-        accepted_count=int(row["accepted_count"]), accept_ratio=row["accept_ratio"],
-        pair_id=row["pair_id"], mutant=row["mutant"], source_id=row["source_id"],
+        id=row["id"],
+        split=row["split"],
+        formula=formula,
+        dfa=dfa,
+        accepted_count=int(row["accepted_count"]),
+        accept_ratio=row["accept_ratio"],
+        pair_id=row["pair_id"],
+        mutant=row["mutant"],
+        source_id=row["source_id"],
     )
 
 
@@ -300,8 +310,13 @@ def make_record(
     dfa = compile_formula(f, domain_propositions(f, domain))
     count = accepted_count(dfa, horizon, domain.k)
     return FormulaRecord(
-        id=row_id, split=split, formula=f, dfa=dfa, accepted_count=count,
-        accept_ratio=acceptance_ratio(count, horizon, domain.k), **extra,
+        id=row_id,
+        split=split,
+        formula=f,
+        dfa=dfa,
+        accepted_count=count,
+        accept_ratio=acceptance_ratio(count, horizon, domain.k),
+        **extra,
     )
 
 

@@ -1,9 +1,10 @@
 """The formula type: an immutable, binary parse tree that round-trips through Spot.
 
-Why our own tree and not Spot's objects directly: the network mirrors a *binary* parse tree, while
-Spot flattens ``a & b & c`` into one n-ary node and reorders operands. We therefore take Spot's parse
-(which also defines the automaton) and turn each n-ary ``&``/``|`` into a left-deep chain, operands
-sorted by their printed form (Spot's own order depends on process history). :meth:`Formula.to_spot` rebuilds the identical Spot formula, so the tree the
+Why our own tree and not Spot's objects directly: the network mirrors a *binary* parse tree,
+while Spot flattens ``a & b & c`` into one n-ary node and reorders operands. We therefore take
+Spot's parse (which also defines the automaton) and turn each n-ary ``&``/``|`` into a left-deep
+chain, operands sorted by their printed form (Spot's own order depends on process history).
+:meth:`Formula.to_spot` rebuilds the identical Spot formula, so the tree the
 network sees and the automaton the reward uses come from one object and cannot disagree (the
 authors' code disagreed on ~46% of formulas, original-code.md section 3).
 
@@ -26,20 +27,60 @@ from .errors import FormulaSyntaxError, UnknownPropositionError, UnsupportedForm
 #: :func:`node_vocabulary`). The generator uses the first seven; the rest are accepted from users so
 #: that a model can say clearly that it has no sub-network for them.
 OPERATORS: tuple[str, ...] = (
-    "!", "&", "|", "X", "F", "G", "U",
-    "R", "W", "M", "->", "<->", "xor", "X[!]", "true", "false",
+    "!",
+    "&",
+    "|",
+    "X",
+    "F",
+    "G",
+    "U",
+    "R",
+    "W",
+    "M",
+    "->",
+    "<->",
+    "xor",
+    "X[!]",
+    "true",
+    "false",
 )
 ARITY: dict[str, int] = {
-    "!": 1, "X": 1, "F": 1, "G": 1, "X[!]": 1,
-    "&": 2, "|": 2, "U": 2, "R": 2, "W": 2, "M": 2, "->": 2, "<->": 2, "xor": 2,
-    "true": 0, "false": 0,
+    "!": 1,
+    "X": 1,
+    "F": 1,
+    "G": 1,
+    "X[!]": 1,
+    "&": 2,
+    "|": 2,
+    "U": 2,
+    "R": 2,
+    "W": 2,
+    "M": 2,
+    "->": 2,
+    "<->": 2,
+    "xor": 2,
+    "true": 0,
+    "false": 0,
 }
 COMMUTATIVE: frozenset[str] = frozenset({"&", "|", "<->", "xor"})
 
 _SPOT_KIND_TO_OP = {
-    "Not": "!", "And": "&", "Or": "|", "X": "X", "strong_X": "X[!]", "F": "F", "G": "G",
-    "U": "U", "R": "R", "W": "W", "M": "M", "Implies": "->", "Equiv": "<->", "Xor": "xor",
-    "tt": "true", "ff": "false",
+    "Not": "!",
+    "And": "&",
+    "Or": "|",
+    "X": "X",
+    "strong_X": "X[!]",
+    "F": "F",
+    "G": "G",
+    "U": "U",
+    "R": "R",
+    "W": "W",
+    "M": "M",
+    "Implies": "->",
+    "Equiv": "<->",
+    "Xor": "xor",
+    "tt": "true",
+    "ff": "false",
 }
 _NARY = {"&", "|"}
 _CARET = re.compile(r">>> (?P<text>.*)\n(?P<pad> *)\^+\n(?P<msg>[^\n]+)")
@@ -161,8 +202,13 @@ class Formula:
         if op == "G":
             return F.G(kids[0])
         return {
-            "U": F.U, "R": F.R, "W": F.W, "M": F.M,
-            "->": F.Implies, "<->": F.Equiv, "xor": F.Xor,
+            "U": F.U,
+            "R": F.R,
+            "W": F.W,
+            "M": F.M,
+            "->": F.Implies,
+            "<->": F.Equiv,
+            "xor": F.Xor,
         }[op](*kids)
 
     @staticmethod
@@ -264,7 +310,9 @@ def node(op: str, *children: Formula) -> Formula:
     if op not in ARITY:
         raise UnsupportedFormulaError(f"unknown operator {op!r}")
     if ARITY[op] != len(children):
-        raise UnsupportedFormulaError(f"operator {op!r} takes {ARITY[op]} operands, got {len(children)}")
+        raise UnsupportedFormulaError(
+            f"operator {op!r} takes {ARITY[op]} operands, got {len(children)}"
+        )
     return Formula(op, tuple(children))
 
 

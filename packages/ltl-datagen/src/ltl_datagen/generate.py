@@ -25,6 +25,7 @@ import os
 import shutil
 import tempfile
 import time
+import warnings
 import zlib
 from collections import Counter
 from collections.abc import Callable, Iterator
@@ -75,7 +76,9 @@ class GenerationConfig:
 
     def __post_init__(self) -> None:
         if self.size_prior not in ("uniform", "trees"):
-            raise LtlDatagenError(f"size prior must be 'uniform' or 'trees', not {self.size_prior!r}")
+            raise LtlDatagenError(
+                f"size prior must be 'uniform' or 'trees', not {self.size_prior!r}"
+            )
         for lo, hi in (self.train_sizes, *self.test_sizes):
             if not 1 <= lo <= hi:
                 raise LtlDatagenError(f"size range {lo}-{hi} is empty or starts below 1")
@@ -141,7 +144,9 @@ def run_task(config: GenerationConfig, split: SplitSpec, split_index: int, task:
     batch = sample_trees(sizes, domain, rng)
     t1 = time.perf_counter()
     if hard.reject_constant:
-        survive = ~evaluate(batch, constant_traces(domain, hard.horizon), hard.horizon, domain).any(1)
+        survive = ~evaluate(batch, constant_traces(domain, hard.horizon), hard.horizon, domain).any(
+            1
+        )
     else:
         survive = np.ones(len(batch), dtype=bool)
     t2 = time.perf_counter()
@@ -171,8 +176,12 @@ def run_task(config: GenerationConfig, split: SplitSpec, split_index: int, task:
             continue
         if solvable is not None:
             tsolve = time.perf_counter()
-            ok = solvable(f, horizon=hard.horizon, n_maps=config.craft_maps,
-                          seed=_stable_seed(config.seed, canon))
+            ok = solvable(
+                f,
+                horizon=hard.horizon,
+                n_maps=config.craft_maps,
+                seed=_stable_seed(config.seed, canon),
+            )
             timing["solvability_s"] += time.perf_counter() - tsolve
             if not ok:
                 stats["rejected: unsolvable on sampled maps"] += 1
@@ -183,16 +192,24 @@ def run_task(config: GenerationConfig, split: SplitSpec, split_index: int, task:
             continue
         tm = time.perf_counter()
         sub: dict[str, int] = {}
-        partner = find_partner(verdict, split.size_range, domain, hard, config.diversity, rng,
-                               seen, sub)
-        while partner is not None and solvable is not None and not solvable(
-            partner.formula, horizon=hard.horizon, n_maps=config.craft_maps,
-            seed=_stable_seed(config.seed, str(partner.formula)),
+        partner = find_partner(
+            verdict, split.size_range, domain, hard, config.diversity, rng, seen, sub
+        )
+        while (
+            partner is not None
+            and solvable is not None
+            and not solvable(
+                partner.formula,
+                horizon=hard.horizon,
+                n_maps=config.craft_maps,
+                seed=_stable_seed(config.seed, str(partner.formula)),
+            )
         ):
             stats["rejected: unsolvable on sampled maps"] += 1
             seen.add(str(partner.formula))
-            partner = find_partner(verdict, split.size_range, domain, hard, config.diversity,
-                                   rng, seen, sub)
+            partner = find_partner(
+                verdict, split.size_range, domain, hard, config.diversity, rng, seen, sub
+            )
         timing["mutation_s"] += time.perf_counter() - tm
         stats.update(sub)
         if partner is None:
@@ -210,8 +227,9 @@ def _stable_seed(seed: int, canonical: str) -> int:
 
 
 def _row(v: Verdict) -> dict[str, Any]:
-    rec = FormulaRecord(id=-1, split="", formula=v.formula, dfa=v.dfa, accepted_count=v.count,
-                        accept_ratio=v.ratio)
+    rec = FormulaRecord(
+        id=-1, split="", formula=v.formula, dfa=v.dfa, accepted_count=v.count, accept_ratio=v.ratio
+    )
     row = rec.to_row()
     del row["id"], row["split"], row["pair_id"], row["mutant"], row["source_id"]
     return row
@@ -241,8 +259,12 @@ class ShardStore:
                 )
         else:
             root.mkdir(parents=True)
-            _atomic_text(manifest, json.dumps(
-                {"fingerprint": config.fingerprint(), "config": config.to_dict()}, indent=1))
+            _atomic_text(
+                manifest,
+                json.dumps(
+                    {"fingerprint": config.fingerprint(), "config": config.to_dict()}, indent=1
+                ),
+            )
 
     def path(self, split: str, task: int) -> Path:
         return self.root / f"{split}-{task:06d}.json"
@@ -285,8 +307,9 @@ class SplitResult:
     wall_s: float
 
 
-def _task_stream(parallel, config: GenerationConfig, spec: SplitSpec, index: int,
-                 store: ShardStore) -> Iterator[tuple[dict, bool]]:
+def _task_stream(
+    parallel, config: GenerationConfig, spec: SplitSpec, index: int, store: ShardStore
+) -> Iterator[tuple[dict, bool]]:
     from joblib import delayed
 
     cached: list[bool] = []
@@ -295,20 +318,34 @@ def _task_stream(parallel, config: GenerationConfig, spec: SplitSpec, index: int
         for task in itertools.count():
             hit = store.load(spec.name, task)
             cached.append(hit is not None)
-            yield delayed(_return_shard)(hit) if hit is not None else \
-                delayed(run_task)(config, spec, index, task)
+            yield (
+                delayed(_return_shard)(hit)
+                if hit is not None
+                else delayed(run_task)(config, spec, index, task)
+            )
 
     results = parallel(jobs())
     try:
         for task, result in enumerate(results):
             yield result, cached[task]
     finally:
-        results.close()
+        with warnings.catch_warnings():
+            # Tasks dispatched past the end of a split are cancelled on purpose.
+            warnings.filterwarnings(
+                "ignore", message=".*(cancelled|not used)", category=UserWarning
+            )
+            results.close()
 
 
 def generate_split(
-    parallel, config: GenerationConfig, spec: SplitSpec, index: int, store: ShardStore,
-    seen: set[str], excluded_skeletons: set[str], progress: Callable[..., Any] | None = None,
+    parallel,
+    config: GenerationConfig,
+    spec: SplitSpec,
+    index: int,
+    store: ShardStore,
+    seen: set[str],
+    excluded_skeletons: set[str],
+    progress: Callable[..., Any] | None = None,
 ) -> SplitResult:
     """Fill one split from the ordered task stream; ``seen`` is updated with its formulas."""
     rows: list[dict] = []
@@ -330,7 +367,7 @@ def generate_split(
             items = result["items"]
             group = 2 if spec.pairs else 1
             for j in range(0, len(items), group):
-                members = items[j:j + group]
+                members = items[j : j + group]
                 canon = [m["formula"] for m in members]
                 if any(c in seen for c in canon) or len(set(canon)) < len(canon):
                     stats["dropped: duplicate across tasks or splits"] += len(members)
@@ -349,8 +386,9 @@ def generate_split(
                 if len(rows) >= spec.target:
                     break
             if bar is not None:
-                bar.set_postfix(tried=_si(stats["candidates"]), spot=_si(stats["spot_calls"]),
-                                refresh=False)
+                bar.set_postfix(
+                    tried=_si(stats["candidates"]), spot=_si(stats["spot_calls"]), refresh=False
+                )
             if len(rows) >= spec.target or tasks >= config.max_tasks_per_split:
                 stream.close()
                 break
@@ -368,8 +406,14 @@ def _si(x: float) -> str:
 
 
 def make_corpus(
-    config: GenerationConfig, output: Path, *, jobs: int = 1, backend: str = "loky",
-    scheduler: str | None = None, resume: bool = False, progress: Callable[..., Any] | None = None,
+    config: GenerationConfig,
+    output: Path,
+    *,
+    jobs: int = 1,
+    backend: str = "loky",
+    scheduler: str | None = None,
+    resume: bool = False,
+    progress: Callable[..., Any] | None = None,
     work_dir: Path | None = None,
 ) -> dict[str, Any]:
     """Generate every split and write the corpus atomically; returns the statistics written."""
@@ -395,15 +439,17 @@ def make_corpus(
     results: dict[str, SplitResult] = {}
     try:
         with parallel_config(backend=backend, n_jobs=jobs if backend == "loky" else -1):
-            with Parallel(return_as="generator", pre_dispatch="2*n_jobs") as parallel:
-                specs = config.splits()
-                train_spec = specs[0]
-                results["train"] = generate_split(parallel, config, train_spec, 0, store, seen,
-                                                  set(), progress)
-                train_skeletons = {r["skeleton"] for r in results["train"].rows}
-                for index, spec in enumerate(specs[1:], start=1):
-                    results[spec.name] = generate_split(
-                        parallel, config, spec, index, store, seen, train_skeletons, progress)
+            specs = config.splits()
+            train_skeletons: set[str] = set()
+            for index, spec in enumerate(specs):
+                # A fresh Parallel per split: a reused one can hand a split results of tasks
+                # cancelled at the end of the previous split (seen with joblib 1.6 generators).
+                parallel = Parallel(return_as="generator", pre_dispatch="2*n_jobs")
+                results[spec.name] = generate_split(
+                    parallel, config, spec, index, store, seen, train_skeletons, progress
+                )
+                if spec.name == "train":
+                    train_skeletons = {r["skeleton"] for r in results["train"].rows}
     finally:
         if client is not None:
             client.close()
@@ -422,8 +468,17 @@ def _assemble(config: GenerationConfig, results: dict[str, SplitResult]) -> list
     out: list[dict] = []
 
     def add(row: dict, split: str, **kw: Any) -> None:
-        out.append({"pair_id": -1, "mutant": False, "source_id": -1, **row, **kw,
-                    "id": len(out), "split": split})
+        out.append(
+            {
+                "pair_id": -1,
+                "mutant": False,
+                "source_id": -1,
+                **row,
+                **kw,
+                "id": len(out),
+                "split": split,
+            }
+        )
 
     for row in train:
         add(row, "train")
@@ -436,8 +491,9 @@ def _assemble(config: GenerationConfig, results: dict[str, SplitResult]) -> list
     return out
 
 
-def _stats(config: GenerationConfig, results: dict[str, SplitResult], wall: float, jobs: int,
-           backend: str) -> dict[str, Any]:
+def _stats(
+    config: GenerationConfig, results: dict[str, SplitResult], wall: float, jobs: int, backend: str
+) -> dict[str, Any]:
     per_split = {}
     for name, res in results.items():
         n = len(res.rows)

@@ -52,7 +52,10 @@ def replace_subtree(formula: Formula, index: int, new: Formula) -> Formula:
 
 
 def random_mutants(
-    formula: Formula, count: int, size_range: tuple[int, int], domain: Domain,
+    formula: Formula,
+    count: int,
+    size_range: tuple[int, int],
+    domain: Domain,
     rng: np.random.Generator,
 ) -> list[Formula]:
     """``count`` raw (not canonicalised) mutants whose sizes stay within ``size_range``."""
@@ -81,17 +84,23 @@ def overlap(a: Verdict, b: Verdict, domain: Domain, samples: int, seed: int) -> 
 
 
 def find_partner(
-    a: Verdict, size_range: tuple[int, int], domain: Domain, hardness: HardnessConfig,
-    diversity: DiversityConfig, rng: np.random.Generator, seen: set[str],
+    a: Verdict,
+    size_range: tuple[int, int],
+    domain: Domain,
+    hardness: HardnessConfig,
+    diversity: DiversityConfig,
+    rng: np.random.Generator,
+    seen: set[str],
     stats: dict[str, int],
 ) -> Verdict | None:
     """A mutant B of A that is hard and diverse, or None after ``diversity.tries`` mutants."""
     raw = random_mutants(a.formula, diversity.tries, size_range, domain, rng)
-    if hardness.reject_constant:
+    keep = np.ones(len(raw), dtype=bool)
+    ops = set(domain.unary_ops) | set(domain.binary_ops)
+    if hardness.reject_constant and a.formula.operators() <= ops:
+        # Mutants of a formula built from the domain's operators can be pre-filtered in batch.
         consts = constant_traces(domain, hardness.horizon)
         keep = ~evaluate(formulas_to_batch(raw, domain), consts, hardness.horizon, domain).any(1)
-    else:
-        keep = np.ones(len(raw), dtype=bool)
     trace_seed = int(rng.integers(2**63))
     stats["mutants"] = stats.get("mutants", 0) + len(raw)
     lo, hi = size_range

@@ -36,8 +36,12 @@ def guard_text(dfa: DFA, valuations: np.ndarray) -> str:
     if len(valuations) == dfa.table.shape[1]:
         return "1"
     terms = [
-        spot.formula.And([spot.formula.ap(p) if (v >> i) & 1 else spot.formula.Not(
-            spot.formula.ap(p)) for i, p in enumerate(props)])
+        spot.formula.And(
+            [
+                spot.formula.ap(p) if (v >> i) & 1 else spot.formula.Not(spot.formula.ap(p))
+                for i, p in enumerate(props)
+            ]
+        )
         for v in valuations
     ]
     opts = spot.tl_simplifier_options()
@@ -46,10 +50,19 @@ def guard_text(dfa: DFA, valuations: np.ndarray) -> str:
 
 
 def render_dfa(dfa: DFA) -> str:
-    lines = [f"DFA: {dfa.n_states} states over ({', '.join(dfa.propositions) or 'no propositions'})"]
+    lines = [
+        f"DFA: {dfa.n_states} states over ({', '.join(dfa.propositions) or 'no propositions'})"
+    ]
     for s in range(dfa.n_states):
-        flags = [x for x, on in (("initial", s == 0), ("accepting", dfa.accepting[s]),
-                                 ("dead", dfa.dead[s])) if on]
+        flags = [
+            x
+            for x, on in (
+                ("initial", s == 0),
+                ("accepting", dfa.accepting[s]),
+                ("dead", dfa.dead[s]),
+            )
+            if on
+        ]
         lines.append(f"  state {s}" + (f" ({', '.join(flags)})" if flags else ""))
         for d in np.unique(dfa.table[s]):
             vals = np.flatnonzero(dfa.table[s] == d)
@@ -76,7 +89,9 @@ def describe(text: str, corpus: Path | None, domain: str | None, horizon: int) -
         try:
             row_id = int(text)
         except ValueError:
-            raise LtlDatagenError(f"with --corpus, FORMULA must be a row id, not {text!r}") from None
+            raise LtlDatagenError(
+                f"with --corpus, FORMULA must be a row id, not {text!r}"
+            ) from None
         c = read_corpus(corpus)
         rec = c.find(row_id)
         f, dom, horizon = rec.formula, c.domain, c.horizon

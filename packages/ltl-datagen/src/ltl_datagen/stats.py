@@ -13,8 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .counting import sample_accepted
 from .corpus import Corpus
+from .counting import sample_accepted
 
 
 @dataclass
@@ -58,33 +58,45 @@ def split_stats(corpus: Corpus, split: str, probe_formulas: int = 500, seed: int
     best = int(hits.argmax())
     q = [0.0, 0.1, 0.5, 0.9, 1.0]
     return SplitStats(
-        split=split, n=len(records),
-        propositions=_mean_sd(col("propositions")), elements=_mean_sd(col("elements")),
-        depth=_mean_sd(col("depth")), dfa_states=_mean_sd(col("dfa_states")),
+        split=split,
+        n=len(records),
+        propositions=_mean_sd(col("propositions")),
+        elements=_mean_sd(col("elements")),
+        depth=_mean_sd(col("depth")),
+        dfa_states=_mean_sd(col("dfa_states")),
         ratio_quantiles={f"q{int(p * 100)}": float(np.quantile(ratios, p)) for p in q},
-        blind_share=float(hits[best] / len(records)), blind_trace=traces[best].tolist(),
+        blind_share=float(hits[best] / len(records)),
+        blind_trace=traces[best].tolist(),
         probes=len(traces),
     )
 
 
 def format_table(rows: list[SplitStats], domain_props: tuple[str, ...]) -> str:
     """The paper's table layout plus ratio quantiles and the blind-agent bound."""
-    head = (f"{'split':<12}{'n':>7}  {'symbols':>12}  {'tree nodes':>13}  {'tree depth':>12}  "
-            f"{'DFA states':>12}")
+    head = (
+        f"{'split':<12}{'n':>7}  {'symbols':>12}  {'tree nodes':>13}  {'tree depth':>12}  "
+        f"{'DFA states':>12}"
+    )
     lines = [head, "-" * len(head)]
     pm = lambda m: f"{m[0]:5.2f} ± {m[1]:4.2f}"
     for s in rows:
-        lines.append(f"{s.split:<12}{s.n:>7}  {pm(s.propositions):>12}  {pm(s.elements):>13}  "
-                     f"{pm(s.depth):>12}  {pm(s.dfa_states):>12}")
-    lines += ["", "acceptance ratio (accepted traces / all traces of the horizon):",
-              f"{'split':<12}" + "".join(f"{k:>11}" for k in rows[0].ratio_quantiles)]
+        lines.append(
+            f"{s.split:<12}{s.n:>7}  {pm(s.propositions):>12}  {pm(s.elements):>13}  "
+            f"{pm(s.depth):>12}  {pm(s.dfa_states):>12}"
+        )
+    lines += [
+        "",
+        "acceptance ratio (accepted traces / all traces of the horizon):",
+        f"{'split':<12}" + "".join(f"{k:>11}" for k in rows[0].ratio_quantiles),
+    ]
     for s in rows:
         lines.append(f"{s.split:<12}" + "".join(f"{v:11.3g}" for v in s.ratio_quantiles.values()))
     lines += ["", "best formula-blind agent (largest share of a split solved by one trace):"]
     for s in rows:
         trace = " ".join(_valuation_str(v, domain_props) for v in s.blind_trace)
-        lines.append(f"{s.split:<12}{s.blind_share:7.3f}  over {s.probes} probe traces;  "
-                     f"best: {trace}")
+        lines.append(
+            f"{s.split:<12}{s.blind_share:7.3f}  over {s.probes} probe traces;  best: {trace}"
+        )
     return "\n".join(lines)
 
 

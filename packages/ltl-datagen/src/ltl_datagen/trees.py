@@ -75,7 +75,10 @@ class TreeBatch:
 
     def take(self, index: np.ndarray) -> TreeBatch:
         return TreeBatch(
-            self.arity[index], self.label[index], self.left[index], self.right[index],
+            self.arity[index],
+            self.label[index],
+            self.left[index],
+            self.right[index],
             self.n_nodes[index],
         )
 
@@ -130,20 +133,25 @@ def sample_shapes(n: int, count: int, domain: Domain, rng: np.random.Generator) 
     left = np.where(arity > 0, cols + 1, 0)
     nxt_size = np.concatenate([size[:, 1:], np.zeros((count, 1), dtype=np.int64)], axis=1)
     right = np.where(arity == 2, cols + 1 + nxt_size, 0)
-    return TreeBatch(arity, label, left.astype(np.int16), right.astype(np.int16),
-                     np.full(count, n, dtype=np.int16))
+    return TreeBatch(
+        arity,
+        label,
+        left.astype(np.int16),
+        right.astype(np.int16),
+        np.full(count, n, dtype=np.int16),
+    )
 
 
-def sample_trees(
-    sizes: np.ndarray, domain: Domain, rng: np.random.Generator
-) -> TreeBatch:
+def sample_trees(sizes: np.ndarray, domain: Domain, rng: np.random.Generator) -> TreeBatch:
     """Uniform random trees with the given sizes (one per entry), padded to the largest size."""
     sizes = np.asarray(sizes, dtype=np.int64)
     width = int(sizes.max())
     count = len(sizes)
     out = TreeBatch(
-        np.zeros((count, width), np.int8), np.zeros((count, width), np.int8),
-        np.zeros((count, width), np.int16), np.zeros((count, width), np.int16),
+        np.zeros((count, width), np.int8),
+        np.zeros((count, width), np.int8),
+        np.zeros((count, width), np.int16),
+        np.zeros((count, width), np.int16),
         sizes.astype(np.int16),
     )
     for n in np.unique(sizes):
@@ -167,8 +175,10 @@ def formulas_to_batch(formulas: list[Formula], domain: Domain) -> TreeBatch:
     width = max(f.size for f in formulas)
     count = len(formulas)
     out = TreeBatch(
-        np.zeros((count, width), np.int8), np.zeros((count, width), np.int8),
-        np.zeros((count, width), np.int16), np.zeros((count, width), np.int16),
+        np.zeros((count, width), np.int8),
+        np.zeros((count, width), np.int8),
+        np.zeros((count, width), np.int16),
+        np.zeros((count, width), np.int16),
         np.zeros(count, np.int16),
     )
     for i, f in enumerate(formulas):

@@ -1,0 +1,173 @@
+"""End-to-end generation: splits, pairs, disjointness, determinism across jobs, resume, dask."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+
+from ltl_datagen.corpus import read_corpus
+from ltl_datagen.domains import CRAFT, SYMBOL
+from ltl_datagen.errors import LtlDatagenError
+from ltl_datagen.formula import parse
+from ltl_datagen.generate import GenerationConfig, make_corpus
+from ltl_datagen.hardness import HardnessConfig, judge
+from ltl_datagen.mutation import overlap
+
+
+def _rows(path):
+    return pq.read_table(path).replace_schema_metadata(None)
+
+
+def test_splits_have_their_sizes_ranges_and_pairs(small_corpus):
+    c = read_corpus(small_corpus)
+    assert c.splits == ["train", "test-in", "test-1-10", "test-11-15", "test-16-20"]
+    n = {s: len(c.split_indices(s)) for s in c.splits}
+    assert n == {"train": 40, "test-in": 12, "test-1-10": 12, "test-11-15": 12, "test-16-20": 12}
+    ranges = {
+        "train": (1, 10),
+        "test-in": (1, 10),
+        "test-1-10": (1, 10),
+        "test-11-15": (11, 15),
+        "test-16-20": (16, 20),
+    }
+    for s in c.splits:
+        for r in c.records(s):
+            lo, hi = ranges[s]
+            assert lo <= r.formula.size <= hi
+    train = list(c.records("train"))
+    assert [r.pair_id for r in train] == [i // 2 for i in range(40)]
+    assert [r.mutant for r in train] == [i % 2 == 1 for i in range(40)]
+
+
+def test_every_formula_passes_the_filter_with_the_stored_dfa_and_count(small_corpus):
+    c = read_corpus(small_corpus)
+    cfg = HardnessConfig(**c.meta["params"]["hardness"])
+    for r in c.records():
+        again = parse(r.canonical, SYMBOL)
+        v = judge(again, SYMBOL, cfg)
+        assert v.accepted, (r.canonical, v.reason)
+        assert v.count == r.accepted_count and v.dfa == r.dfa
+        assert str(again) == r.canonical
+
+
+def test_pairs_are_diverse(small_corpus):
+    c = read_corpus(small_corpus)
+    cfg = HardnessConfig(**c.meta["params"]["hardness"])
+    train = list(c.records("train"))
+    for a, b in zip(train[::2], train[1::2]):
+        va, vb = judge(a.formula, SYMBOL, cfg), judge(b.formula, SYMBOL, cfg)
+        assert overlap(va, vb, SYMBOL, 200, seed=5) <= 0.25
+
+
+def test_splits_are_disjoint_by_formula_and_skeleton(small_corpus):
+    c = read_corpus(small_corpus)
+    by = {s: {r.canonical for r in c.records(s)} for s in c.splits}
+    skel = {s: {r.formula.skeleton() for r in c.records(s)} for s in c.splits}
+    for s in ("test-1-10", "test-11-15", "test-16-20"):
+        assert not by[s] & by["train"]
+        assert not skel[s] & skel["train"]
+    assert by["test-in"] <= by["train"]
+    ids = {r.id: r for r in c.records("train")}
+    for r in c.records("test-in"):
+        assert ids[r.source_id].canonical == r.canonical
+    all_ood = [f for s in ("test-1-10", "test-11-15", "test-16-20") for f in by[s]]
+    assert len(all_ood) == len(set(all_ood)) and len(by["train"]) == 40
+
+
+def test_metadata_records_every_option_and_statistics(small_corpus):
+    meta = read_corpus(small_corpus).meta
+    params = meta["params"]
+    assert params["seed"] == 7 and params["hardness"]["max_accept_ratio"] == 1e-3
+    assert params["diversity"] == {"samples": 100, "max_overlap": 0.1, "tries": 30}
+    assert set(meta["stats"]["splits"]) == {"train", "test-1-10", "test-11-15", "test-16-20"}
+    assert meta["stats"]["splits"]["train"]["counters"]["candidates"] > 0
+
+
+def test_same_seed_same_corpus_whatever_the_number_of_jobs(tmp_path):
+    cfg = GenerationConfig(n_train=10, n_test=4, seed=3, batch_size=2048)
+    make_corpus(cfg, tmp_path / "one.parquet", jobs=1)
+    make_corpus(cfg, tmp_path / "two.parquet", jobs=2)
+    assert _rows(tmp_path / "one.parquet").equals(_rows(tmp_path / "two.parquet"))
+    other = GenerationConfig(n_train=10, n_test=4, seed=4, batch_size=2048)
+    make_corpus(other, tmp_path / "other.parquet", jobs=1)
+    assert not _rows(tmp_path / "one.parquet").equals(_rows(tmp_path / "other.parquet"))
+
+
+def _cli(*args):
+    return [sys.executable, "-m", "ltl_datagen.cli", *args]
+
+
+def test_resume_after_a_kill_gives_the_same_corpus(tmp_path):
+    args = ["make", "--n", "60", "--n-test", "10", "--batch-size", "1024", "--seed", "11"]
+    ref = tmp_path / "ref.parquet"
+    subprocess.run(_cli(*args, "-o", str(ref)), check=True, capture_output=True)
+    out = tmp_path / "out.parquet"
+    parts = tmp_path / "out.parquet.parts"
+    proc = subprocess.Popen(
+        _cli(*args, "-o", str(out)), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
+    )
+    deadline = time.time() + 60
+    while time.time() < deadline and len(list(parts.glob("train-*.json"))) < 4:
+        time.sleep(0.05)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    assert not out.exists() and len(list(parts.glob("*.json"))) >= 4
+    again = subprocess.run(_cli(*args, "-o", str(out)), capture_output=True, text=True)
+    assert again.returncode != 0 and "--resume" in again.stderr
+    subprocess.run(_cli(*args, "-o", str(out), "--resume"), check=True, capture_output=True)
+    assert _rows(out).equals(_rows(ref))
+    assert not parts.exists()
+
+
+def test_resume_refuses_shards_made_with_other_options(tmp_path):
+    out = tmp_path / "c.parquet"
+    cfg = GenerationConfig(n_train=4, n_test=2, batch_size=1024)
+    (tmp_path / "c.parquet.parts").mkdir()
+    (tmp_path / "c.parquet.parts" / "manifest.json").write_text('{"fingerprint": "0"}')
+    with pytest.raises(LtlDatagenError, match="other options"):
+        make_corpus(cfg, out, resume=True)
+    assert not out.exists()
+
+
+def test_dask_backend_on_a_local_cluster_gives_the_same_corpus(tmp_path):
+    distributed = pytest.importorskip("distributed")
+    cfg = GenerationConfig(n_train=8, n_test=3, seed=5, batch_size=2048)
+    make_corpus(cfg, tmp_path / "loky.parquet", jobs=1)
+    with distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, host="127.0.0.1", dashboard_address=None, processes=True
+    ) as cluster:
+        make_corpus(
+            cfg, tmp_path / "dask.parquet", backend="dask", scheduler=cluster.scheduler_address
+        )
+    assert _rows(tmp_path / "loky.parquet").equals(_rows(tmp_path / "dask.parquet"))
+
+
+@pytest.mark.slow
+def test_craft_corpus_uses_craft_propositions_and_no_next(tmp_path):
+    from ltl_datagen.generate import find_solvability
+
+    spec = find_solvability("craft")
+    cfg = GenerationConfig(
+        domain="craft", n_train=6, n_test=2, seed=1, batch_size=2048, solvability=spec
+    )
+    out = tmp_path / "craft.parquet"
+    make_corpus(cfg, out, jobs=1)
+    c = read_corpus(out)
+    assert c.domain is CRAFT
+    for r in c.records():
+        assert r.formula.propositions() <= set(CRAFT.propositions)
+        assert "X" not in r.formula.operators()
+    assert c.meta["stats"]["solvability"] == (spec or "none (no check registered for this domain)")
+
+
+def test_bad_options_are_clear_errors():
+    with pytest.raises(LtlDatagenError, match="size range"):
+        GenerationConfig(train_sizes=(5, 2))
+    with pytest.raises(LtlDatagenError, match="unknown domain"):
+        GenerationConfig(domain="chess")
+    assert np.isfinite(HardnessConfig().max_accept_ratio)
