@@ -8,12 +8,12 @@ import gymnasium as gym
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
+
 from ltl_datagen.automaton import compile_formula
 from ltl_datagen.corpus import write_formula_list
 from ltl_datagen.domains import CRAFT
 from ltl_datagen.formula import Formula, parse
 from ltl_datagen.semantics import holds
-
 from ltl_envs import CraftEnv, CraftVectorEnv
 from ltl_envs.craft import planner
 from ltl_envs.craft import world as W
@@ -236,7 +236,7 @@ def test_unsolvable_formula_is_reported_and_served_as_failure(tmp_path):
     bad_id = int(env.bank.ids[0])
     assert env.unsolvable == {bad_id: 8}
     assert (env.shortest[env.f == 0] == -1).all()
-    _, _, term, _, info = env.step(np.zeros(8, dtype=np.int64))
+    _, _, _, _, info = env.step(np.zeros(8, dtype=np.int64))
     assert not info["success"][env.bank.ids[0] == info["formula_id"]].any()
 
 

@@ -183,7 +183,7 @@ def test_sequential_selection_visits_every_formula_in_order(symbol_corpus):
 def test_curriculum_limits_formula_size_and_rejects_empty_selection(symbol_corpus):
     env = SymbolVectorEnv(symbol_corpus, "train", 32, seed=0)
     env.set_max_elements(2)
-    _, info = env.reset()
+    env.reset()
     sizes = env.bank.elements[env.f]
     assert sizes.max() <= 2
     with pytest.raises(SelectionError, match="no formula"):

@@ -12,7 +12,7 @@ class LtlEnvsError(ValueError):
 
 
 class CorpusDomainError(LtlEnvsError):
-    """The corpus belongs to another domain than the environment (e.g. a Symbol corpus for Craft)."""
+    """The corpus belongs to another domain than the environment (a Symbol corpus for Craft)."""
 
 
 class SelectionError(LtlEnvsError):
@@ -24,4 +24,4 @@ class ActionError(LtlEnvsError):
 
 
 class FormulaTransformError(LtlEnvsError):
-    """A formula uses an operator under which a proposition's polarity is undefined (closer-until)."""
+    """A formula uses an operator that gives its operands no polarity (closer-until)."""

@@ -37,7 +37,8 @@ def step_outcome(
     """Rewards and termination for a batch; ``t`` is the step number just taken (1-based)."""
     last = t >= horizon
     changed = new != prev
-    shaped = np.where(changed, PROGRESS, PROGRESS * decay_powers[np.minimum(stay, len(decay_powers) - 1)])
+    decayed = PROGRESS * decay_powers[np.minimum(stay, len(decay_powers) - 1)]
+    shaped = np.where(changed, PROGRESS, decayed)
     reward = np.where(accepting, 1.0, shaped)
     reward = np.where(last, np.where(accepting, 1.0, -1.0), reward)
     reward = np.where(dead, -1.0, reward).astype(np.float32)

@@ -44,7 +44,7 @@ def to_unit(u: np.ndarray) -> np.ndarray:
 
 
 def below(u: np.ndarray, n: np.ndarray | int) -> np.ndarray:
-    """Integers uniform in ``[0, n)`` from uint64 draws (float method: no modulo bias to speak of)."""
+    """Integers uniform in ``[0, n)`` from uint64 draws (float method: negligible bias)."""
     return np.minimum((to_unit(u) * n).astype(np.int64), np.asarray(n) - 1)
 
 

@@ -9,6 +9,7 @@ with closer-until applied, the exact planner solves it within the horizon on at 
 from __future__ import annotations
 
 import numpy as np
+
 from ltl_datagen.domains import CRAFT
 from ltl_datagen.formula import Formula, parse
 

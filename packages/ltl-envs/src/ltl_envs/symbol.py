@@ -1,4 +1,4 @@
-"""The Symbol domain (paper section IV-A): each step the agent emits one valuation of k propositions.
+"""The Symbol domain (paper section IV-A): each step the agent emits a valuation of k propositions.
 
 Action: ``MultiBinary(k)`` (vector env: ``(num_envs, k)`` of 0/1, any integer or bool dtype); bit
 ``i`` sets proposition ``SYMBOL.propositions[i]`` (``a`` ... ``e``). Observation: the formula arrays

@@ -61,9 +61,9 @@ def load_corpus(corpus: str | Path | Corpus, domain: Domain, env_name: str) -> C
     c = corpus if isinstance(corpus, Corpus) else read_corpus(corpus)
     if c.domain.name != domain.name:
         raise CorpusDomainError(
-            f"corpus {c.path or '<in memory>'} is a {c.domain.name!r} corpus, but {env_name} needs a "
-            f"{domain.name!r} one (make it with `ltl-datagen make --domain {domain.name}`, or use "
-            f"ltl_envs/{c.domain.name.capitalize()}-v0)"
+            f"corpus {c.path or '<in memory>'} is a {c.domain.name!r} corpus, but {env_name} "
+            f"needs a {domain.name!r} one (make it with `ltl-datagen make --domain "
+            f"{domain.name}`, or use ltl_envs/{c.domain.name.capitalize()}-v0)"
         )
     return c
 

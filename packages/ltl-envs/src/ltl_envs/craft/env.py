@@ -28,6 +28,7 @@ from typing import Any, ClassVar
 
 import gymnasium as gym
 import numpy as np
+
 from ltl_datagen.automaton import DFA, compile_formula
 from ltl_datagen.domains import CRAFT
 from ltl_datagen.formula import Formula, node_vocabulary
@@ -122,8 +123,8 @@ class CraftVectorEnv(FormulaVectorEnv):
         a = np.asarray(actions)
         if a.shape != (self.num_envs,):
             raise ActionError(
-                f"{self.env_name}: actions must have shape ({self.num_envs},) (one of 0 up, 1 down, "
-                f"2 left, 3 right, 4 use per env), got {a.shape}"
+                f"{self.env_name}: actions must have shape ({self.num_envs},) (one of 0 up, "
+                f"1 down, 2 left, 3 right, 4 use per env), got {a.shape}"
             )
         if not np.issubdtype(a.dtype, np.integer):
             raise ActionError(f"{self.env_name}: actions must be integers, got {a.dtype}")

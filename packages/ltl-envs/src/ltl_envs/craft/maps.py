@@ -15,6 +15,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+
 from ltl_datagen.automaton import DFA
 
 from .. import rng

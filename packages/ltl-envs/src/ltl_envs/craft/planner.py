@@ -9,8 +9,8 @@ Two stages, so that the expensive part is shared by every formula:
    backward, ``A_t`` is the set of layer-``t`` states from which the trace can stay in accepting
    states through the horizon.
 
-**shortest** is the smallest ``t`` with ``A_t`` non-empty: the earliest step at which the formula can
-be satisfied *and kept satisfied* until step T. It is what the reward pays for (+1 per accepting
+**shortest** is the smallest ``t`` with ``A_t`` non-empty: the earliest step at which the formula
+can be satisfied *and kept satisfied* until step T. It is what the reward pays for (+1 per accepting
 step) and the yardstick for an agent's optimality gap. A map is solvable iff ``A_T`` is non-empty.
 Both stages are exact (no sampling), so "unsolvable" means no action sequence of ``horizon`` steps
 is accepted on that map.
@@ -21,6 +21,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+
 from ltl_datagen.automaton import DFA
 
 from . import world as W

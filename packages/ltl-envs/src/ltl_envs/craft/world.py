@@ -29,6 +29,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+
 from ltl_datagen.domains import CRAFT
 
 SIZE = 7
@@ -96,7 +97,8 @@ def sample_maps(u: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """
     order = np.argsort(u[:, :25], axis=1, kind="stable")
     cells = INTERIOR[order[:, : N_OBJECTS + 1]]
-    return cells[:, :N_OBJECTS], cells[:, N_OBJECTS], (u[:, 25] >> np.uint64(33)).astype(np.int64) % 4
+    direction = (u[:, 25] >> np.uint64(33)).astype(np.int64) % 4
+    return cells[:, :N_OBJECTS], cells[:, N_OBJECTS], direction
 
 
 def target_cells(w: WorldBatch) -> np.ndarray:
@@ -126,7 +128,8 @@ def step(w: WorldBatch, action: np.ndarray) -> WorldBatch:
     move = action < USE
     new_dir = np.where(move, np.minimum(action, 3), w.dir)
     target = w.pos + DELTA[new_dir]
-    on_grid = np.concatenate([w.objects[:, :FIXED], np.where(w.status == 0, w.objects[:, FIXED:], -1)], axis=1)
+    lying = np.where(w.status == 0, w.objects[:, FIXED:], -1)
+    on_grid = np.concatenate([w.objects[:, :FIXED], lying], axis=1)
     blocked = WALL[target] | (on_grid == target[:, None]).any(axis=1)
     pos = np.where(move & ~blocked, target, w.pos)
     use = ~move
@@ -144,7 +147,8 @@ def step(w: WorldBatch, action: np.ndarray) -> WorldBatch:
 
 
 def transition_valuations(
-    before: tuple[np.ndarray, np.ndarray, np.ndarray], after: tuple[np.ndarray, np.ndarray, np.ndarray]
+    before: tuple[np.ndarray, np.ndarray, np.ndarray],
+    after: tuple[np.ndarray, np.ndarray, np.ndarray],
 ) -> np.ndarray:
     """18-bit valuation (int64) of each step from the features before and after it."""
     _, d0, f0 = before
