@@ -14,7 +14,6 @@ on the whole alphabet). :meth:`DFA.local_valuations` maps a domain's valuations 
 
 from __future__ import annotations
 
-from collections import deque
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from functools import lru_cache
@@ -134,49 +133,43 @@ def _dead_states(table: np.ndarray, accepting: np.ndarray) -> np.ndarray:
 def minimize(table: np.ndarray, accepting: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Minimal complete DFA of the part reachable from state 0, states in BFS order."""
     table = np.asarray(table, dtype=np.int64)
-    # Keep only states reachable from 0.
-    reach = np.zeros(len(table), dtype=bool)
-    reach[0] = True
-    frontier = np.array([0])
-    while frontier.size:
-        nxt = np.unique(table[frontier])
-        nxt = nxt[~reach[nxt]]
-        reach[nxt] = True
-        frontier = nxt
+    n = len(table)
+    # Keep only states reachable from 0 (breadth-first order doubles as the final numbering).
+    order = [0]
+    seen = {0}
+    rows = table.tolist()
+    for s in order:
+        for d in rows[s]:
+            if d not in seen:
+                seen.add(d)
+                order.append(d)
     # Moore refinement: split classes by (own class, classes of all successors) until stable.
-    classes = np.where(accepting, 1, 0).astype(np.int64)
-    classes[~reach] = -1
-    n_classes = -1
+    cls = [int(bool(accepting[s])) for s in range(n)]
+    count = len({cls[s] for s in order})
     while True:
-        sig = np.concatenate([classes[:, None], classes[table]], axis=1)
-        _, classes = np.unique(sig, axis=0, return_inverse=True)
-        classes = classes.reshape(-1)
-        count = int(classes.max()) + 1
-        if count == n_classes:
+        ids: dict[tuple[int, ...], int] = {}
+        new = cls[:]
+        for s in order:
+            key = (cls[s], *[cls[d] for d in rows[s]])
+            new[s] = ids.setdefault(key, len(ids))
+        cls = new
+        if len(ids) == count:
             break
-        n_classes = count
-    # Renumber classes breadth-first from the initial state's class.
-    order = {int(classes[0]): 0}
-    queue = deque([0])
-    rep = {0: 0}
-    while queue:
-        s = queue.popleft()
-        for c in classes[table[s]]:
-            c = int(c)
-            if c not in order:
-                order[c] = len(order)
-                rep[order[c]] = int(np.flatnonzero(classes == c)[0])
-                queue.append(rep[order[c]])
-    k = len(order)
-    new_table = np.empty((k, table.shape[1]), dtype=np.int32)
-    new_acc = np.empty(k, dtype=bool)
-    remap = np.full(int(classes.max()) + 1, -1, dtype=np.int64)
-    for c, i in order.items():
-        remap[c] = i
-    for i in range(k):
-        s = rep[i]
-        new_table[i] = remap[classes[table[s]]]
-        new_acc[i] = accepting[s]
+        count = len(ids)
+    # Number classes by first appearance in a BFS from the initial state.
+    number: dict[int, int] = {}
+    rep: list[int] = []
+    queue = [0]
+    number[cls[0]] = 0
+    rep.append(0)
+    for s in queue:
+        for d in rows[s]:
+            if cls[d] not in number:
+                number[cls[d]] = len(rep)
+                rep.append(d)
+                queue.append(d)
+    new_table = np.array([[number[cls[d]] for d in rows[s]] for s in rep], dtype=np.int32)
+    new_acc = np.array([bool(accepting[s]) for s in rep], dtype=bool)
     return new_table, new_acc
 
 
@@ -253,28 +246,29 @@ def _spot_to_dfa(f_spot, propositions: tuple[str, ...]) -> tuple[np.ndarray, np.
     acc_states = lasso | (reach[:, lasso].any(axis=1) if lasso.any() else False)
     # Subset construction over the (usually already deterministic) NFA; the empty set is the sink.
     init = aut.get_init_state_number()
-    start = (1 << init) if big else np.uint64(1 << init)
-    ids = {start: 0}
-    subsets = [start]
-    rows: list[np.ndarray] = []
-    i = 0
-    while i < len(subsets):
-        x = int(subsets[i])
+    succ_rows = [[int(x) for x in row] for row in succ.tolist()]
+    ids = {1 << init: 0}
+    subsets = [1 << init]
+    rows: list[list[int]] = []
+    for x in subsets:
         members = [s for s in range(n) if (x >> s) & 1]
-        nxt = np.bitwise_or.reduce(succ[members], axis=0) if members else succ[0] * 0
-        row = np.empty(width, dtype=np.int32)
-        uniq, inv = np.unique(nxt, return_inverse=True)
-        for u_i, u in enumerate(uniq):
-            key = u if not big else int(u)
-            if key not in ids:
-                ids[key] = len(subsets)
+        if len(members) == 1:
+            nxt = succ_rows[members[0]]
+        else:
+            nxt = [0] * width
+            for s in members:
+                nxt = [a | b for a, b in zip(nxt, succ_rows[s])]
+        row = []
+        for key in nxt:
+            j = ids.get(key)
+            if j is None:
+                j = ids[key] = len(subsets)
                 subsets.append(key)
-            row[inv.reshape(-1) == u_i] = ids[key]
+            row.append(j)
         rows.append(row)
-        i += 1
-    table = np.stack(rows)
+    table = np.array(rows, dtype=np.int32)
     accepting = np.array(
-        [any(acc_states[s] for s in range(n) if (int(x) >> s) & 1) for x in subsets], dtype=bool
+        [any(acc_states[s] for s in range(n) if (x >> s) & 1) for x in subsets], dtype=bool
     )
     return minimize(table, accepting)
 

@@ -14,7 +14,9 @@ fair coin flips.
 from __future__ import annotations
 
 import random
+from bisect import bisect_right
 from fractions import Fraction
+from itertools import accumulate
 
 import numpy as np
 
@@ -51,11 +53,7 @@ def acceptance_ratio(count: int, horizon: int, k: int) -> float:
 
 
 def sample_accepted(
-    dfa: DFA,
-    horizon: int,
-    domain: Domain,
-    n: int,
-    seed: int,
+    dfa: DFA, horizon: int, domain: Domain, n: int, seed: int,
     rows: list[list[int]] | None = None,
 ) -> np.ndarray:
     """``n`` traces drawn uniformly (with replacement) from the accepted length-``horizon`` traces.
@@ -67,29 +65,26 @@ def sample_accepted(
     if rows[horizon][0] == 0:
         raise ValueError("the formula accepts no trace of this length")
     rnd = random.Random(seed)
-    bits = dfa.gather_bits(domain.propositions)
-    free = [b for b in range(k) if b not in set(bits.tolist())]
-    table = dfa.table
-    width = table.shape[1]
-    out = np.zeros((n, horizon), dtype=np.int64)
+    table = dfa.table.tolist()
+    cumulative: dict[tuple[int, int], list[int]] = {}
+    local = np.empty((n, horizon), dtype=np.int64)
     for i in range(n):
         s = 0
         for t in range(horizon):
             left = horizon - t - 1
-            r = rnd.randrange(rows[left + 1][s] >> (k - len(bits)))
-            nxt = rows[left]
-            for v in range(width):
-                w = nxt[table[s, v]]
-                if r < w:
-                    break
-                r -= w
-            else:  # pragma: no cover - the counts guarantee a hit
-                raise AssertionError("inconsistent count table")
-            value = 0
-            for j, b in enumerate(bits):
-                value |= ((v >> j) & 1) << int(b)
-            for b in free:
-                value |= rnd.getrandbits(1) << b
-            out[i, t] = value
-            s = int(table[s, v])
+            c = cumulative.get((left, s))
+            if c is None:
+                c = cumulative[(left, s)] = list(accumulate(rows[left][d] for d in table[s]))
+            v = bisect_right(c, rnd.randrange(c[-1]))  # P(v) = N_left(table[s, v]) / N(s)
+            local[i, t] = v
+            s = table[s][v]
+    bits = dfa.gather_bits(domain.propositions)
+    out = np.zeros((n, horizon), dtype=np.int64)
+    for j, b in enumerate(bits):
+        out |= ((local >> j) & 1) << int(b)
+    free = [b for b in range(k) if b not in set(bits.tolist())]
+    if free:
+        coins = np.random.default_rng(seed).integers(0, 2, (n, horizon, len(free)))
+        for j, b in enumerate(free):
+            out |= coins[:, :, j] << b
     return out

@@ -21,7 +21,7 @@ from .counting import sample_accepted
 from .domains import Domain
 from .formula import Formula
 from .hardness import HardnessConfig, Verdict, judge
-from .trees import formulas_to_batch, sample_shapes
+from .trees import formulas_to_batch, sample_trees
 
 
 @dataclass(frozen=True)
@@ -62,17 +62,17 @@ def random_mutants(
     lo, hi = size_range
     nodes = list(formula.walk())
     n = len(nodes)
-    out = []
+    picks, sizes = [], []
     for _ in range(count):
         i = int(rng.integers(n))
         rest = n - nodes[i].size
         s_lo, s_hi = max(1, lo - rest), hi - rest
         if s_hi < s_lo:  # the formula itself is outside the range; mutate the whole tree
-            i, rest, s_lo, s_hi = 0, 0, lo, hi
-        size = int(rng.integers(s_lo, s_hi + 1))
-        sub = sample_shapes(size, 1, domain, rng).to_formula(0, domain)
-        out.append(replace_subtree(formula, i, sub))
-    return out
+            i, s_lo, s_hi = 0, lo, hi
+        picks.append(i)
+        sizes.append(int(rng.integers(s_lo, s_hi + 1)))
+    subs = sample_trees(np.array(sizes), domain, rng)
+    return [replace_subtree(formula, i, subs.to_formula(j, domain)) for j, i in enumerate(picks)]
 
 
 def overlap(a: Verdict, b: Verdict, domain: Domain, samples: int, seed: int) -> float:

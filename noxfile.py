@@ -1,0 +1,50 @@
+"""Developer sessions: `nox -s tests` (every test of every package), `lint`, `bench`, `demo`."""
+
+from __future__ import annotations
+
+import nox
+
+nox.options.sessions = ["tests", "lint"]
+nox.options.reuse_existing_virtualenvs = True
+
+PACKAGES = ["packages/ltl-datagen", "packages/ltl-envs", "packages/ltl-agent"]
+# The CPU build of torch that this workplace keeps on disk; the packages accept a wider range.
+TORCH = "torch==2.13.0"
+TEST_DEPS = ["pytest>=8", "scipy", "psutil", "dask[distributed]>=2024.1", "ltlf2dfa>=2.0"]
+
+
+def _install(session: nox.Session) -> None:
+    session.install(TORCH)
+    session.install(*[f"-e{p}" for p in PACKAGES])
+
+
+@nox.session(python="3.11")
+def tests(session: nox.Session) -> None:
+    """Every test, slow ones included (the MONA cross-check needs Debian's `mona`)."""
+    _install(session)
+    session.install(*TEST_DEPS)
+    session.run("pytest", *(session.posargs or ["tests"]))
+
+
+@nox.session(python="3.11")
+def lint(session: nox.Session) -> None:
+    session.install("ruff>=0.6")
+    session.run("ruff", "check", "packages", "tests", "benchmarks", "noxfile.py")
+
+
+@nox.session(python="3.11")
+def bench(session: nox.Session) -> None:
+    """Speed and memory figures, one JSON line per benchmark."""
+    _install(session)
+    session.install("psutil")
+    for script in ("bench_datagen.py", "bench_envs.py", "bench_agent.py"):
+        session.run("python", f"benchmarks/{script}", *session.posargs)
+
+
+@nox.session(python="3.11")
+def demo(session: nox.Session) -> None:
+    """The main job end to end on a small scale: corpus -> stats -> short training -> eval."""
+    _install(session)
+    session.run("ltl-datagen", "make", "--n", "1000", "--n-test", "200", "-j", "2",
+                "-o", "demo/symbol.parquet", "--force")
+    session.run("ltl-datagen", "stats", "demo/symbol.parquet")
