@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 import numpy as np
-from ltl_datagen import SYMBOL, node_vocabulary, parse
 
 from ltl_agent.config import A2CConfig
 from ltl_agent.models import EnvSpec
+from ltl_datagen import SYMBOL, node_vocabulary, parse
 
 VOCAB = node_vocabulary(SYMBOL)
 

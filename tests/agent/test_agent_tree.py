@@ -5,15 +5,17 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import torch
-from agent_helpers import MIXED, VOCAB, small_config, symbol_spec, tree_obs
-from ltl_datagen import parse
+from agent_helpers import MIXED, small_config, symbol_spec, tree_obs
 
 from ltl_agent.errors import UnsupportedOperatorError
 from ltl_agent.models import build_agent
-from ltl_agent.tree import ReferenceTree, make_plan, node_heights
+from ltl_agent.tree import ReferenceTree, make_plan
+from ltl_datagen import parse
 
 
-def _run(agent, batched: bool, steps: list[tuple[list[str], np.ndarray]], feats: list[torch.Tensor]):
+def _run(
+    agent, batched: bool, steps: list[tuple[list[str], np.ndarray]], feats: list[torch.Tensor]
+):
     """Root states for a sequence of steps; formulas may change where ``start`` is set."""
     ref = ReferenceTree(agent.tree)
     state = None
@@ -80,50 +82,37 @@ def test_state_carries_over_time_only_in_recurrent_model():
         assert (not torch.allclose(r1, r2)) == expect_change
 
 
-def test_network_tree_is_spots_parse():
-    """The groups the network runs are the formula's own nodes: kinds and child links of the
-    parse that also defines the automaton (Spot's operand order, n-ary & as left-deep chain)."""
-    text = "G(a | b) & (c U d) & F e"
-    f = parse(text)
+@pytest.mark.parametrize("text", ["G(a | b) & (c U d) & F e", "!(a U (b | X c))", "F(a & F b)"])
+def test_network_tree_is_spots_parse(text):
+    """Rebuild a formula from what the batched network actually runs (each node's sub-network and
+    the positions its inputs are gathered from): it is the parse, and Spot reads it as the same
+    formula that defines the automaton."""
     import spot
 
-    sf = spot.formula(text)
-    assert sf.kind() == spot.op_And and [str(c) for c in sf] == [
-        str(c.to_spot()) for c in _chain(f, "&")
-    ]
-    obs = tree_obs([text])
-    kinds, children = f.tree_arrays(VOCAB)
-    names = {v: k for k, v in VOCAB.items()}
-    n = len(kinds)
-    assert [names[k] for k in obs["formula_kinds"][0, :n]] == [
-        (x.name if x.is_ap else x.op) for x in f.walk()
-    ]
+    from ltl_datagen.formula import ap, node
+
+    f = parse(text)
+    obs = tree_obs(["F a", text])  # a second formula, so positions are not trivially 0..n-1
     agent = build_agent(symbol_spec(), small_config())
     plan = agent.tree.plan(obs["formula_kinds"], obs["formula_children"], obs["formula_mask"],
-                           None, np.ones(1, bool))
-    # every node appears once, in a group of its own kind, above all of its children
-    pos_of = plan.slot_pos[:n]
-    assert sorted(pos_of) == list(range(n))
-    heights = node_heights(children[None].astype(np.int64), np.ones((1, n), bool))[0]
+                           None, np.ones(2, bool))
+    kind_of, height_of = {}, {}
     for start, end, mod, height in plan.groups:
         for p in range(start, end):
-            slot = int(np.flatnonzero(pos_of == p)[0])
-            assert agent.tree.module_names[mod] == names[kinds[slot]]
-            assert heights[slot] == height
-            for j, c in enumerate(children[slot]):
-                if c >= 0:
-                    assert plan.children[p, j] == pos_of[c] < start
+            kind_of[p], height_of[p] = agent.tree.module_names[mod], height
 
+    def rebuild(p: int):
+        name = kind_of[p]
+        arity = agent.tree._net_list[agent.tree.module_names.index(name)].arity
+        kids = [int(plan.children[p, j]) for j in range(arity)]
+        assert all(height_of[k] < height_of[p] for k in kids)  # children run first
+        return ap(name) if arity == 0 else node(name, *(rebuild(k) for k in kids))
 
-def _chain(f, op):
-    out, stack = [], [f]
-    while stack:
-        x = stack.pop()
-        if x.op == op:
-            stack.extend(reversed(x.children))
-        else:
-            out.append(x)
-    return out
+    net_formula = rebuild(int(plan.root[1]))
+    assert net_formula == f
+    assert net_formula.to_spot() == spot.formula(text)
+    assert len(kind_of) == len(list(f.walk())) + 2  # every node exactly once ("F a" has 2)
+    assert height_of[int(plan.root[1])] == f.depth  # levels = the parse's height
 
 
 @pytest.mark.parametrize("text,op", [("a R b", "R"), ("a -> F b", "->"), ("G(a <-> b)", "<->")])

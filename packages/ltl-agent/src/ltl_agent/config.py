@@ -26,7 +26,7 @@ class A2CConfig:
     # -- what to train
     model: str = "ours"
     """ours | no-structure (formula tokens -> 32-d RNN embedding) | no-language (formula-blind
-    recurrent A2C; the paper's "no structure, no language") | no-time (tree of feed-forward nets)."""
+    recurrent A2C; the paper's "no structure, no language") | no-time (feed-forward tree)."""
     seed: int = 1
     """Seeds torch, numpy and every environment reset."""
     # -- network (paper: hidden 64; 1 GRU layer Symbol, 2 Craft; 32-d messages as the code)
@@ -72,7 +72,9 @@ class A2CConfig:
     eval_max_formulas: int = 512
     """Formulas per test split in the periodic evaluation during training (0 = all)."""
     checkpoint_interval: int = 100
-    threads: int = 2
+    threads: int = 1
+    """torch intra-op threads. 1 is fastest here: the tree runs many small ops, and a second
+    thread's barrier per op costs more than it saves (and collapses when cores are shared)."""
     selection: str = "uniform"
     extra: dict[str, Any] = field(default_factory=dict)
     """Free-form notes saved with the run (e.g. the corpus path)."""
@@ -110,7 +112,9 @@ class A2CConfig:
         names = {f.name for f in dataclasses.fields(cls)}
         unknown = sorted(set(data) - names)
         if unknown:
-            raise ConfigError(f"unknown config keys {unknown}; was this written by a newer version?")
+            raise ConfigError(
+                f"unknown config keys {unknown}; was this written by a newer version?"
+            )
         return cls(**data).validate()
 
     def save(self, path: Path) -> None:
@@ -124,13 +128,14 @@ class A2CConfig:
 def field_help() -> dict[str, str]:
     """One-line help per field, taken from the docstrings under each field (for the CLI)."""
     import ast
+    import itertools
     import inspect
 
     src = inspect.getsource(A2CConfig)
     tree = ast.parse(src)
     out: dict[str, str] = {}
     body = tree.body[0].body  # type: ignore[attr-defined]
-    for prev, node in zip(body, body[1:]):
+    for prev, node in itertools.pairwise(body):
         if (
             isinstance(prev, ast.AnnAssign)
             and isinstance(node, ast.Expr)

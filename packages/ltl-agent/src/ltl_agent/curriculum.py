@@ -4,7 +4,9 @@ The authors sorted their formula list and then sampled from it uniformly, so no 
 effect (original-code.md section 2.6). Here the train env draws only formulas with at most
 ``limit`` elements (``set_max_elements``). The rule, checked after every update:
 
-* raise ``limit`` by ``step`` once at least ``window`` updates were spent at the current limit and
+* raise ``limit`` by ``step`` (to the next formula size present in the split, so no update is spent
+  on a level that adds no formulas) once at least ``window`` updates were spent at the current
+  limit and
   the train success rate over the last ``window`` updates is at least ``threshold``;
 * or once ``patience`` updates were spent at the current limit, whatever the success (so a hard
   level cannot stall training);
@@ -29,6 +31,8 @@ class Curriculum:
     since: int = 0
     history: list[tuple[int, int]] = field(default_factory=list)
     """(successes, episodes) of the recent updates at the current limit."""
+    sizes: list[int] = field(default_factory=list)
+    """Formula sizes present in the train split (empty: every integer is a level)."""
 
     @property
     def max_elements(self) -> int | None:
@@ -45,7 +49,9 @@ class Curriculum:
         e = sum(h[1] for h in self.history)
         ready = self.since >= self.window and e > 0 and s / e >= self.threshold
         if ready or self.since >= self.patience:
-            self.limit = min(self.maximum, self.limit + self.step)
+            target = self.limit + self.step
+            bigger = [s for s in self.sizes if s >= target]
+            self.limit = min(self.maximum, bigger[0] if bigger else target)
             self.since = 0
             self.history = []
             return True

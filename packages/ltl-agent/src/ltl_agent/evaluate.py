@@ -13,9 +13,10 @@ from typing import Any
 
 import numpy as np
 import torch
+
 from ltl_datagen.corpus import Corpus
 
-from .envs import make_env
+from .envs import check_corpus, make_env
 from .models import Agent, EnvSpec
 
 
@@ -118,6 +119,7 @@ def evaluate(
 ) -> list[SplitResult]:
     """:func:`evaluate_split` for each split (default: every test split) and seed."""
     splits = splits or [s for s in corpus.splits if s != "train"] or ["train"]
+    check_corpus(corpus, agent.spec.domain, splits)
     return [
         evaluate_split(agent, corpus, s, seed, num_envs, max_formulas)
         for seed in seeds

@@ -45,7 +45,8 @@ class MetricsLog:
 
     def write(self, name: str, row: dict[str, Any]) -> None:
         with self.files[name].open("a", newline="") as f:
-            csv.DictWriter(f, self.fields[name]).writerow({k: row.get(k, "") for k in self.fields[name]})
+            fields = self.fields[name]
+            csv.DictWriter(f, fields).writerow({k: row.get(k, "") for k in fields})
         if self.tb is not None:
             step = int(row["env_steps"])
             prefix = f"eval/{row['split']}/" if name == "eval" else "train/"

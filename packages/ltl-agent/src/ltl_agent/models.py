@@ -92,8 +92,8 @@ class EnvSpec:
         for name, kid in other.vocabulary.items():
             if name in self.vocabulary and self.vocabulary[name] != kid:
                 raise DomainMismatchError(
-                    f"node kind {name!r} has id {kid} in the env but {self.vocabulary[name]} in the "
-                    "model; the env and checkpoint come from incompatible versions"
+                    f"node kind {name!r} has id {kid} in the env but {self.vocabulary[name]} in "
+                    "the model; the env and checkpoint come from incompatible versions"
                 )
         if other.obs != self.obs or other.n_actions != self.n_actions:
             raise DomainMismatchError(
@@ -104,7 +104,8 @@ class EnvSpec:
 
 class ObsEncoder(nn.Module):
     """Observation -> features seen by every node. Symbol: the raw valuation bits. Craft: a small
-    CNN over the one-hot local grid (shared by all nodes, co-trained) joined with the flat extras."""
+    CNN over the one-hot local grid (shared by all nodes, co-trained) joined with the flat
+    extras."""
 
     def __init__(self, spec: EnvSpec, out: int) -> None:
         super().__init__()
@@ -161,7 +162,9 @@ class Agent(nn.Module):
     def forward(self, obs: dict[str, Any], state: Any, start: np.ndarray):
         """One step: -> (action logits, value (N,), new state). ``start[i]``: env i begins an
         episode (its recurrent state restarts from zero)."""
-        tensors = {k: torch.as_tensor(np.asarray(v)) for k, v in obs.items() if k not in FORMULA_KEYS}
+        tensors = {
+            k: torch.as_tensor(np.asarray(v)) for k, v in obs.items() if k not in FORMULA_KEYS
+        }
         feats = self.encoder(tensors)
         h, state = self.core(obs, feats, state, np.asarray(start, dtype=bool))
         return self.actor(h), self.critic(h).squeeze(1), state
@@ -169,7 +172,8 @@ class Agent(nn.Module):
     def check_formulas(self, kinds: np.ndarray, mask: np.ndarray) -> None:
         """Raise :class:`UnsupportedOperatorError` if a tree holds a kind without a sub-network."""
         k = np.asarray(kinds, dtype=np.int64)[np.asarray(mask) != 0]
-        bad = k[(k >= len(self._supported)) | ~self._supported[np.minimum(k, len(self._supported) - 1)]]
+        top = len(self._supported) - 1
+        bad = k[(k > top) | ~self._supported[np.minimum(k, top)]]
         if bad.size:
             name = self._names[bad[0]] if bad[0] < len(self._names) else f"#{bad[0]}"
             raise UnsupportedOperatorError(
@@ -249,7 +253,7 @@ class FlatAgent(Agent):
         self.cells = nn.ModuleList(nn.GRUCell(s, config.hidden) for s in sizes)
 
     def embed(self, kinds: np.ndarray, mask: np.ndarray) -> torch.Tensor:
-        """Pre-order one-hot tokens of each formula -> GRU -> last output -> linear (paper: 32-d)."""
+        """Pre-order one-hot tokens of each formula -> GRU -> last output -> linear (32-d)."""
         k = torch.as_tensor(np.asarray(kinds, dtype=np.int64))
         lengths = torch.as_tensor((np.asarray(mask) != 0).sum(1), dtype=torch.int64)
         onehot = F.one_hot(k.clamp(min=0), self.vocab_size).float()

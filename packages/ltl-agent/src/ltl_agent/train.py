@@ -22,13 +22,14 @@ from typing import Any
 
 import numpy as np
 import torch
-from ltl_datagen.corpus import read_corpus
 from tqdm import tqdm
+
+from ltl_datagen.corpus import read_corpus
 
 from .checkpoint import load_checkpoint, restore_optimizer, save_checkpoint
 from .config import A2CConfig
 from .curriculum import Curriculum
-from .envs import make_env
+from .envs import check_corpus, make_env
 from .errors import CheckpointError
 from .evaluate import _to_env, evaluate
 from .metrics import MetricsLog
@@ -112,8 +113,13 @@ def train(
     resume: bool = False,
     progress: bool = True,
     log: Any = print,
+    stop_after: int | None = None,
 ) -> Path:
-    """Train (or with ``resume`` continue) the run in ``out``; returns its directory."""
+    """Train (or with ``resume`` continue) the run in ``out``; returns its directory.
+
+    ``stop_after`` ends this call after that many updates with a checkpoint, exactly as a Ctrl-C
+    would (for time-boxed sessions and the resume tests).
+    """
     out = Path(out)
     ckpt = None
     if resume:
@@ -123,7 +129,9 @@ def train(
         config = A2CConfig()
     config.validate()
     torch.set_num_threads(config.threads)
+    torch.set_flush_denormal(True)  # saturated gates make denormals, which are ~100x slower
     corpus = read_corpus(corpus_path)
+    check_corpus(corpus, ckpt.spec.domain if ckpt is not None else None)
     env = make_env(corpus, "train", config.num_envs, seed=config.seed, selection=config.selection)
     spec = EnvSpec.from_env(env)
     config = config.resolved(spec.domain)
@@ -141,7 +149,7 @@ def train(
         limit=config.curriculum_start or int(elements.min()), maximum=int(elements.max()),
         step=config.curriculum_step, threshold=config.curriculum_threshold,
         window=config.curriculum_window, patience=config.curriculum_patience,
-        enabled=config.curriculum,
+        enabled=config.curriculum, sizes=sorted(int(x) for x in np.unique(elements)),
     )
     update, env_steps, wall = 0, 0, 0.0
     if ckpt is not None:
@@ -181,8 +189,12 @@ def train(
                dynamic_ncols=True)
     window: dict[str, float] = {"episodes": 0, "successes": 0, "return_sum": 0.0, "steps": 0,
                                 "time": 0.0}
+    first = update
     try:
         while update < config.updates and not stop["requested"]:
+            if stop_after is not None and update - first >= stop_after:
+                stop["requested"] = True
+                break
             t0 = time.perf_counter()
             for group in optimizer.param_groups:
                 group["lr"] = lr_at(config, update)

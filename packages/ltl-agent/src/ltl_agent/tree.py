@@ -366,7 +366,8 @@ class ReferenceTree:
                 mod = int(net.kind_to_module[kinds[e, i]])
                 if mod < 0:
                     raise UnsupportedOperatorError(
-                        f"the formula uses {net.kind_names[kinds[e, i]]!r}, which has no sub-network"
+                        f"the formula uses {net.kind_names[kinds[e, i]]!r}, which has no "
+                        "sub-network"
                     )
                 sub = net._net_list[mod]
                 zeros_h = features.new_zeros(1, net.layers, net.hidden)

@@ -1,0 +1,168 @@
+"""``ltl-agent``: train, evaluate and plot compositional LTL agents."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import sys
+from pathlib import Path
+
+import click
+
+from .config import MODELS, A2CConfig, field_help
+
+
+def _user_errors() -> tuple[type[BaseException], ...]:
+    from ltl_datagen.errors import LtlDatagenError
+
+    from .errors import LtlAgentError
+
+    errors: list[type[BaseException]] = [LtlAgentError, LtlDatagenError]
+    try:
+        from ltl_envs.errors import LtlEnvsError
+
+        errors.append(LtlEnvsError)
+    except ImportError:  # pragma: no cover
+        pass
+    return tuple(errors)
+
+
+def _run(fn, *args, **kwargs):
+    try:
+        return fn(*args, **kwargs)
+    except _user_errors() as exc:
+        raise click.ClickException(str(exc)) from None
+
+
+def _parse_set(values: tuple[str, ...]) -> dict:
+    fields = {f.name: f for f in dataclasses.fields(A2CConfig)}
+    out = {}
+    for item in values:
+        key, _, raw = item.partition("=")
+        key = key.strip().replace("-", "_")
+        if key not in fields or not _:
+            raise click.BadParameter(
+                f"{item!r}: expected KEY=VALUE with KEY one of {sorted(fields)}"
+            )
+        default = getattr(A2CConfig(), key)
+        if isinstance(default, bool):
+            out[key] = raw.lower() in ("1", "true", "yes", "on")
+        elif isinstance(default, (int, float)):
+            out[key] = type(default)(float(raw)) if isinstance(default, int) else float(raw)
+        else:
+            out[key] = raw
+    return out
+
+
+@click.group()
+@click.version_option(package_name="ltl-agent")
+def main() -> None:
+    """Train, evaluate and plot agents that execute LTLf formulas zero-shot."""
+
+
+@main.command()
+@click.argument("corpus", type=click.Path(dir_okay=False), required=False)
+@click.option("--model", type=click.Choice(MODELS), default="ours", show_default=True,
+              help="ours | no-structure | no-language (paper: no structure, no language) | no-time")
+@click.option("--out", type=click.Path(file_okay=False), help="Run directory to create.")
+@click.option("--resume", "resume", type=click.Path(file_okay=False),
+              help="Continue the run in this directory exactly where its checkpoint left off.")
+@click.option("--seed", type=int, default=1, show_default=True)
+@click.option("--num-envs", type=int, default=256, show_default=True)
+@click.option("--total-env-steps", type=float, default=5e6, show_default=True)
+@click.option("--lr", type=float, default=1e-3, show_default=True)
+@click.option("--no-curriculum", is_flag=True, help="Sample all train formulas from the start.")
+@click.option("--eval-interval", type=int, default=200, show_default=True,
+              help="Updates between evaluations on the test splits (0: never).")
+@click.option("--set", "overrides", multiple=True, metavar="KEY=VALUE",
+              help="Any other A2CConfig field, e.g. --set entropy_coef=0.05 (repeatable).")
+@click.option("--no-progress", is_flag=True, help="Log lines instead of a progress bar.")
+def train(corpus, model, out, resume, seed, num_envs, total_env_steps, lr, no_curriculum,
+          eval_interval, overrides, no_progress) -> None:
+    """Train MODEL on CORPUS's train split (the domain is read from the corpus)."""
+    from .train import train as run_train
+
+    if resume:
+        from .checkpoint import load_checkpoint
+
+        ckpt = _run(load_checkpoint, resume)
+        corpus = corpus or ckpt.config.extra.get("corpus")
+        if not corpus:
+            raise click.UsageError("give the CORPUS to resume on")
+        _run(run_train, corpus, resume, resume=True, progress=not no_progress, log=click.echo)
+        return
+    if not corpus or not out:
+        raise click.UsageError("train needs CORPUS and --out (or --resume RUN)")
+    config = A2CConfig(
+        model=model, seed=seed, num_envs=num_envs, total_env_steps=int(total_env_steps), lr=lr,
+        curriculum=not no_curriculum, eval_interval=eval_interval,
+        **_parse_set(overrides),
+    )
+    _run(config.validate)
+    _run(run_train, corpus, out, config, progress=not no_progress, log=click.echo)
+
+
+@main.command("eval")
+@click.argument("run", type=click.Path())
+@click.argument("corpus", type=click.Path(dir_okay=False))
+@click.option("--seeds", default="0", show_default=True,
+              help="Comma-separated evaluation seeds (env seeds; Craft maps differ per seed).")
+@click.option("--split", "splits", multiple=True, help="Splits to evaluate (default: all test).")
+@click.option("--num-envs", type=int, default=256, show_default=True)
+@click.option("--max-formulas", type=int, default=0, help="Per split; 0 = every formula.")
+@click.option("--json-out", type=click.Path(dir_okay=False),
+              help="Where to write the results (default: RUN/eval.json).")
+def eval_cmd(run, corpus, seeds, splits, num_envs, max_formulas, json_out) -> None:
+    """Success rate (95% Wilson CI) per split of the deterministic policy of RUN on CORPUS."""
+    import torch
+
+    from ltl_datagen.corpus import read_corpus
+
+    from .checkpoint import load_checkpoint
+    from .evaluate import evaluate
+
+    ckpt = _run(load_checkpoint, run)
+    torch.set_num_threads(ckpt.config.threads)
+    torch.set_flush_denormal(True)
+    agent = _run(ckpt.agent)
+    data = _run(read_corpus, corpus)
+    seed_list = tuple(int(s) for s in seeds.split(",") if s.strip())
+    results = _run(evaluate, agent, data, list(splits) or None, seed_list, num_envs, max_formulas)
+    click.echo(f"{'split':<12} {'seed':>4} {'n':>6} {'success':>8} {'95% CI':>17} "
+               f"{'steps':>6} {'gap':>6}")
+    for r in results:
+        gap = "" if r.optimality_gap is None else f"{r.optimality_gap:6.2f}"
+        click.echo(f"{r.split:<12} {r.seed:>4} {r.formulas:>6} {r.success:8.3f} "
+                   f"[{r.ci_low:.3f}, {r.ci_high:.3f}] {r.mean_steps:6.2f} {gap:>6}")
+    path = Path(json_out) if json_out else Path(run) / "eval.json"
+    payload = {"run": str(run), "corpus": str(corpus), "model": ckpt.config.model,
+               "update": ckpt.counters.get("update"), "env_steps": ckpt.counters.get("env_steps"),
+               "results": [r.to_dict() for r in results]}
+    path.write_text(json.dumps(payload, indent=2) + "\n")
+    click.echo(f"wrote {path}")
+
+
+@main.command()
+@click.argument("runs", nargs=-1, required=True, type=click.Path(file_okay=False))
+@click.option("--out", type=click.Path(dir_okay=False), default="curves.png", show_default=True)
+@click.option("--split", "splits", multiple=True, help="Only these splits.")
+@click.option("--title", default="")
+def plot(runs, out, splits, title) -> None:
+    """Learning curves (success per split vs env steps) of several runs on one figure."""
+    from .plot import plot_runs
+
+    path = _run(plot_runs, [Path(r) for r in runs], Path(out), list(splits) or None, title)
+    click.echo(f"wrote {path}")
+
+
+@main.command("config")
+def show_config() -> None:
+    """Print every configuration field with its default and help."""
+    helps = field_help()
+    for f in dataclasses.fields(A2CConfig):
+        default = getattr(A2CConfig(), f.name)
+        click.echo(f"{f.name:<22} {default!r:<12} {helps.get(f.name, '')}")
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

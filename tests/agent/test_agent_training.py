@@ -1,0 +1,126 @@
+"""Training learns, checkpoints round-trip in a new process, resume continues the same curve,
+and bad inputs fail with clear errors."""
+
+from __future__ import annotations
+
+import csv
+import json
+import subprocess
+import sys
+
+import pytest
+import torch
+
+from ltl_agent.checkpoint import load_checkpoint
+from ltl_agent.config import A2CConfig
+from ltl_agent.errors import CheckpointError, DomainMismatchError, UnsupportedOperatorError
+from ltl_agent.evaluate import evaluate, wilson_interval
+from ltl_agent.train import train
+from ltl_datagen import read_corpus
+
+
+def _config(**kw) -> A2CConfig:
+    base = dict(num_envs=64, total_env_steps=64 * 15 * 6, eval_interval=0, log_interval=1,
+                checkpoint_interval=2, lr=3e-3, lr_decay_at=1.0)
+    base.update(kw)
+    return A2CConfig(**base)
+
+
+def _rows(path):
+    with open(path, newline="") as f:
+        return [{k: v for k, v in r.items() if k not in ("wall_time", "sps")}
+                for r in csv.DictReader(f)]
+
+
+def test_resume_continues_exactly_the_same_curve(symbol_corpus, tmp_path):
+    straight = train(symbol_corpus, tmp_path / "a", _config(), progress=False, log=lambda m: None)
+    part = train(symbol_corpus, tmp_path / "b", _config(), progress=False, log=lambda m: None,
+                 stop_after=3)
+    assert load_checkpoint(part).counters["update"] == 3
+    train(symbol_corpus, part, resume=True, progress=False, log=lambda m: None)
+    assert _rows(straight / "train.csv") == _rows(part / "train.csv")
+    a, b = load_checkpoint(straight), load_checkpoint(part)
+    assert a.counters["curriculum"] == b.counters["curriculum"]
+    for k, v in a.model.items():
+        torch.testing.assert_close(v, b.model[k], rtol=0, atol=0)
+    for k, v in a.optimizer.items():
+        torch.testing.assert_close(v, b.optimizer[k], rtol=0, atol=0)
+
+
+@pytest.mark.parametrize("model", ["ours", "no-structure", "no-language", "no-time"])
+def test_every_model_trains_checkpoints_and_reloads(symbol_corpus, tmp_path, model):
+    run = train(symbol_corpus, tmp_path / model, _config(model=model, total_env_steps=64 * 15 * 2),
+                progress=False, log=lambda m: None)
+    ckpt = load_checkpoint(run)
+    assert ckpt.config.model == model and ckpt.counters["update"] == 2
+    agent = ckpt.agent()
+    results = evaluate(agent, read_corpus(symbol_corpus), ["test-in"])
+    assert results[0].formulas == 10
+
+
+@pytest.mark.slow
+def test_structured_model_learns_and_formula_blind_baseline_cannot(symbol_corpus, tmp_path):
+    """On G p / G !p (opposite actions) the tree model reaches >= 90% deterministic success in
+    ~100k env steps; a formula-blind agent cannot beat 50%. The saved model evaluates to the same
+    success in a fresh process."""
+    steps = 128 * 15 * 80
+    cfg = dict(num_envs=128, total_env_steps=steps, eval_interval=40, checkpoint_interval=40)
+    ours = train(symbol_corpus, tmp_path / "ours", _config(**cfg), progress=False,
+                 log=lambda m: None)
+    blind = train(symbol_corpus, tmp_path / "blind", _config(model="no-language", **cfg),
+                  progress=False, log=lambda m: None)
+    corpus = read_corpus(symbol_corpus)
+    s_ours = evaluate(load_checkpoint(ours).agent(), corpus, ["test-in"])[0].success
+    s_blind = evaluate(load_checkpoint(blind).agent(), corpus, ["test-in"])[0].success
+    assert s_ours >= 0.9, s_ours
+    assert s_blind <= 0.5, s_blind
+
+    out = tmp_path / "eval.json"
+    subprocess.run(
+        [sys.executable, "-m", "ltl_agent.cli", "eval", str(ours), str(symbol_corpus),
+         "--split", "test-in", "--json-out", str(out)],
+        check=True, capture_output=True, text=True,
+    )
+    assert json.loads(out.read_text())["results"][0]["success"] == s_ours
+
+
+def test_missing_and_corrupt_checkpoints_are_clear_errors(symbol_corpus, tmp_path):
+    with pytest.raises(CheckpointError, match="no checkpoint"):
+        load_checkpoint(tmp_path / "nowhere")
+    run = train(symbol_corpus, tmp_path / "r", _config(total_env_steps=64 * 15),
+                progress=False, log=lambda m: None)
+    path = run / "checkpoint.safetensors"
+    data = path.read_bytes()
+    path.write_bytes(data[: len(data) // 2])
+    with pytest.raises(CheckpointError, match="truncated or corrupt"):
+        load_checkpoint(run)
+    path.write_bytes(b"not a checkpoint at all")
+    with pytest.raises(CheckpointError):
+        load_checkpoint(run)
+
+
+def test_refuses_to_overwrite_an_existing_run(symbol_corpus, tmp_path):
+    run = train(symbol_corpus, tmp_path / "r", _config(total_env_steps=64 * 15),
+                progress=False, log=lambda m: None)
+    with pytest.raises(CheckpointError, match="already holds a run"):
+        train(symbol_corpus, run, _config(), progress=False, log=lambda m: None)
+
+
+def test_corpus_of_the_wrong_domain_is_a_clear_error(symbol_corpus, craft_corpus, tmp_path):
+    run = train(symbol_corpus, tmp_path / "r", _config(total_env_steps=64 * 15),
+                progress=False, log=lambda m: None)
+    agent = load_checkpoint(run).agent()
+    with pytest.raises(DomainMismatchError, match=r"'craft' domain.*trained on 'symbol'"):
+        evaluate(agent, read_corpus(craft_corpus))
+
+
+def test_operator_without_subnetwork_in_corpus_is_a_clear_error(release_corpus, tmp_path):
+    with pytest.raises(UnsupportedOperatorError, match=r"'a R b'.*'R'.*no sub-network"):
+        train(release_corpus, tmp_path / "r", _config(), progress=False, log=lambda m: None)
+
+
+def test_wilson_interval_is_inside_unit_range_and_brackets_rate():
+    lo, hi = wilson_interval(0, 10)
+    assert lo == 0.0 and 0.2 < hi < 0.35
+    lo, hi = wilson_interval(50, 100)
+    assert lo < 0.5 < hi and abs((0.5 - lo) - (hi - 0.5)) < 1e-9
