@@ -124,3 +124,14 @@ def test_wilson_interval_is_inside_unit_range_and_brackets_rate():
     assert lo == 0.0 and 0.2 < hi < 0.35
     lo, hi = wilson_interval(50, 100)
     assert lo < 0.5 < hi and abs((0.5 - lo) - (hi - 0.5)) < 1e-9
+
+
+def test_craft_agent_uses_a_cnn_and_two_gru_layers(craft_corpus, tmp_path):
+    run = train(craft_corpus, tmp_path / "c", _config(num_envs=16, total_env_steps=16 * 15),
+                progress=False, log=lambda m: None)
+    ckpt = load_checkpoint(run)
+    agent = ckpt.agent()
+    assert ckpt.config.layers == 2 and agent.encoder.cnn is not None
+    assert any(n.startswith("closer_") for n in agent.tree.module_names)
+    (result,) = evaluate(agent, read_corpus(craft_corpus), ["test-in"], num_envs=4)
+    assert result.formulas == 1 and 0.0 <= result.success <= 1.0

@@ -128,8 +128,8 @@ class A2CConfig:
 def field_help() -> dict[str, str]:
     """One-line help per field, taken from the docstrings under each field (for the CLI)."""
     import ast
-    import itertools
     import inspect
+    import itertools
 
     src = inspect.getsource(A2CConfig)
     tree = ast.parse(src)
