@@ -24,13 +24,13 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from ltl_datagen import read_corpus
 
 from ltl_agent.config import A2CConfig
 from ltl_agent.envs import make_env
 from ltl_agent.models import EnvSpec, TreeAgent, build_agent
 from ltl_agent.train import rollout_and_loss
 from ltl_agent.tree import ReferenceTree
+from ltl_datagen import read_corpus
 
 
 class ReferenceAgent(TreeAgent):
@@ -73,7 +73,7 @@ def bench_domain(corpus_path: Path, num_envs: int, updates: int, ref_envs: int) 
     reference = throughput(ref, ref_env, config, updates=1, warmup=0)
     elements = np.asarray(corpus.column("elements"))[corpus.split_indices("train")]
     return {
-        "corpus": str(corpus_path), "train_formulas": int(len(elements)),
+        "corpus": str(corpus_path), "train_formulas": len(elements),
         "mean_elements": round(float(elements.mean()), 2), "num_envs": num_envs,
         "layers": config.layers, "batched_steps_per_s": round(batched),
         "reference_envs": ref_envs, "reference_steps_per_s": round(reference, 1),
