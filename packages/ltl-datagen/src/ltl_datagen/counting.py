@@ -53,7 +53,11 @@ def acceptance_ratio(count: int, horizon: int, k: int) -> float:
 
 
 def sample_accepted(
-    dfa: DFA, horizon: int, domain: Domain, n: int, seed: int,
+    dfa: DFA,
+    horizon: int,
+    domain: Domain,
+    n: int,
+    seed: int,
     rows: list[list[int]] | None = None,
 ) -> np.ndarray:
     """``n`` traces drawn uniformly (with replacement) from the accepted length-``horizon`` traces.

@@ -131,8 +131,19 @@ def _size_sampler(config: GenerationConfig, domain: Domain, size_range: tuple[in
     return lambda rng, n: rng.choice(sizes, size=n, p=p)
 
 
-def run_task(config: GenerationConfig, split: SplitSpec, split_index: int, task: int) -> dict:
-    """Generate one task's accepted formulas (pairs for train). Pure function of its inputs."""
+def run_task(
+    config: GenerationConfig,
+    split: SplitSpec,
+    split_index: int,
+    task: int,
+    exclude: frozenset[str] = frozenset(),
+    exclude_skeletons: frozenset[str] = frozenset(),
+) -> dict:
+    """Generate one task's accepted formulas (pairs for train). Pure function of its inputs.
+
+    ``exclude``/``exclude_skeletons`` (training formulas and their skeletons, for the test
+    splits) are skipped before any automaton is built; the coordinator enforces them again.
+    """
     domain = get_domain(config.domain)
     hard = config.hardness
     rng = np.random.default_rng(np.random.SeedSequence(config.seed, spawn_key=(split_index, task)))
@@ -168,8 +179,11 @@ def run_task(config: GenerationConfig, split: SplitSpec, split_index: int, task:
             stats["duplicate"] += 1
             continue
         seen.add(canon)
-        stats["spot_calls"] += 1
+        if canon in exclude or (exclude_skeletons and f.skeleton() in exclude_skeletons):
+            stats["excluded: formula or skeleton in train"] += 1
+            continue
         verdict = judge(f, domain, hard)
+        stats["cached_rejections" if verdict.cached else "spot_calls"] += 1
         timing["spot_and_count_s"] += time.perf_counter() - ts
         if not verdict.accepted:
             stats[f"rejected: {verdict.reason}"] += 1
@@ -308,7 +322,13 @@ class SplitResult:
 
 
 def _task_stream(
-    parallel, config: GenerationConfig, spec: SplitSpec, index: int, store: ShardStore
+    parallel,
+    config: GenerationConfig,
+    spec: SplitSpec,
+    index: int,
+    store: ShardStore,
+    exclude: frozenset[str],
+    exclude_skeletons: frozenset[str],
 ) -> Iterator[tuple[dict, bool]]:
     from joblib import delayed
 
@@ -321,7 +341,7 @@ def _task_stream(
             yield (
                 delayed(_return_shard)(hit)
                 if hit is not None
-                else delayed(run_task)(config, spec, index, task)
+                else delayed(run_task)(config, spec, index, task, exclude, exclude_skeletons)
             )
 
     results = parallel(jobs())
@@ -357,7 +377,10 @@ def generate_split(
     try:
         if spec.target == 0:
             return SplitResult(rows, stats, timing, 0, 0.0)
-        stream = _task_stream(parallel, config, spec, index, store)
+        train = frozenset(seen) if spec.name != "train" else frozenset()
+        stream = _task_stream(
+            parallel, config, spec, index, store, train, frozenset(excluded_skeletons)
+        )
         for result, cached in stream:
             tasks += 1
             if not cached:

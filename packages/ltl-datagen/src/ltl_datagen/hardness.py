@@ -37,11 +37,12 @@ class Verdict:
     """The outcome of the filter for one canonical formula, with what it computed."""
 
     formula: Formula
-    dfa: DFA
+    dfa: DFA | None  # None only for a rejection answered from the cache
     count: int
     ratio: float
     reason: str  # "" if accepted, else why it was rejected
     rows: list[list[int]] | None = None  # count table, reused for uniform trace sampling
+    cached: bool = False
 
     @property
     def accepted(self) -> bool:
@@ -57,8 +58,42 @@ def constant_accepted(dfa: DFA, horizon: int, domain: Domain) -> bool:
     return bool(dfa.accepting[state].any())
 
 
+def pattern_key(formula: Formula) -> str:
+    """The formula with propositions renamed ``p0, p1, ...`` in order of first occurrence.
+
+    Every reason to reject is invariant under renaming propositions (a bijection of valuations
+    preserves automaton size, constant sequences and counts), so one verdict serves all renamings.
+    """
+    names: dict[str, Formula] = {}
+    for n in formula.walk():
+        if n.is_ap and n.name not in names:
+            names[n.name] = Formula("ap", (), f"p{len(names)}")
+    return str(formula.replace_ap(names).canonicalize())
+
+
+_REJECTED: dict[tuple[str, str, HardnessConfig], str] = {}
+_CACHE_LIMIT = 500_000
+
+
 def judge(formula: Formula, domain: Domain, config: HardnessConfig) -> Verdict:
-    """Compile a canonical formula and apply the filter; cheap checks first."""
+    """Compile a canonical formula and apply the filter; cheap checks first.
+
+    Rejections are remembered per process by :func:`pattern_key`, so a renaming of a formula
+    already rejected costs no automaton. Only speed depends on this cache, never the outcome.
+    """
+    key = (domain.name, pattern_key(formula), config)
+    reason = _REJECTED.get(key)
+    if reason is not None:
+        return Verdict(formula, None, -1, float("nan"), reason, cached=True)
+    verdict = _judge(formula, domain, config)
+    if not verdict.accepted:
+        if len(_REJECTED) >= _CACHE_LIMIT:
+            _REJECTED.clear()
+        _REJECTED[key] = verdict.reason
+    return verdict
+
+
+def _judge(formula: Formula, domain: Domain, config: HardnessConfig) -> Verdict:
     dfa = compile_formula(formula, domain_propositions(formula, domain))
     if dfa.n_states < config.min_states:
         return Verdict(formula, dfa, -1, float("nan"), "trivial automaton")

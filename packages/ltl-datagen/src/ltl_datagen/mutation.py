@@ -111,8 +111,9 @@ def find_partner(
         canon = str(b)  # printed canonical tree = canonical string
         if canon == str(a.formula) or canon in seen or not lo <= b.size <= hi:
             continue
-        stats["spot_calls"] = stats.get("spot_calls", 0) + 1
         vb = judge(b, domain, hardness)
+        counter = "cached_rejections" if vb.cached else "spot_calls"
+        stats[counter] = stats.get(counter, 0) + 1
         if not vb.accepted:
             continue
         if overlap(a, vb, domain, diversity.samples, trace_seed) > diversity.max_overlap:

@@ -82,6 +82,12 @@ class TreeBatch:
             self.n_nodes[index],
         )
 
+    @staticmethod
+    def empty(count: int, width: int) -> TreeBatch:
+        """``count`` all-padding trees of ``width`` columns, to be filled in."""
+        small, wide = np.zeros((count, width), np.int8), np.zeros((count, width), np.int16)
+        return TreeBatch(small, small.copy(), wide, wide.copy(), np.zeros(count, np.int16))
+
     def to_formula(self, i: int, domain: Domain) -> Formula:
         """Tree ``i`` as a :class:`Formula` (not canonicalised)."""
         arity, label, left, right = self.arity[i], self.label[i], self.left[i], self.right[i]
@@ -147,13 +153,8 @@ def sample_trees(sizes: np.ndarray, domain: Domain, rng: np.random.Generator) ->
     sizes = np.asarray(sizes, dtype=np.int64)
     width = int(sizes.max())
     count = len(sizes)
-    out = TreeBatch(
-        np.zeros((count, width), np.int8),
-        np.zeros((count, width), np.int8),
-        np.zeros((count, width), np.int16),
-        np.zeros((count, width), np.int16),
-        sizes.astype(np.int16),
-    )
+    out = TreeBatch.empty(count, width)
+    out.n_nodes[:] = sizes
     for n in np.unique(sizes):
         idx = np.flatnonzero(sizes == n)
         part = sample_shapes(int(n), len(idx), domain, rng)
@@ -174,13 +175,7 @@ def formulas_to_batch(formulas: list[Formula], domain: Domain) -> TreeBatch:
     props = {p: i for i, p in enumerate(domain.propositions)}
     width = max(f.size for f in formulas)
     count = len(formulas)
-    out = TreeBatch(
-        np.zeros((count, width), np.int8),
-        np.zeros((count, width), np.int8),
-        np.zeros((count, width), np.int16),
-        np.zeros((count, width), np.int16),
-        np.zeros(count, np.int16),
-    )
+    out = TreeBatch.empty(count, width)
     for i, f in enumerate(formulas):
         nodes, left, right = f.preorder()
         out.n_nodes[i] = len(nodes)
