@@ -35,10 +35,12 @@ def _run(
     return torch.stack(roots)
 
 
+@pytest.mark.parametrize("fused", [True, False], ids=["per-level", "per-kind"])
 @pytest.mark.parametrize("model,layers", [("ours", 1), ("ours", 2), ("no-time", 1)])
-def test_batched_tree_matches_reference_outputs_and_gradients(model, layers):
+def test_batched_tree_matches_reference_outputs_and_gradients(model, layers, fused):
     torch.manual_seed(0)
     agent = build_agent(symbol_spec(), small_config(model=model, layers=layers))
+    agent.tree.fused = fused
     n = len(MIXED)
     rng = np.random.default_rng(0)
     steps = []

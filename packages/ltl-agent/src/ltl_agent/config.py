@@ -39,6 +39,9 @@ class A2CConfig:
     """Formula embedding size of the no-structure baseline (paper: 32)."""
     craft_features: int = 64
     """Output size of the co-trained Craft CNN shared by all nodes."""
+    tree_batching: str = "level"
+    """level: one batched matmul per tree level over all kinds (per-kind weights gathered);
+    kind: one sub-network call per (level, kind) group. Same numbers, different speed."""
     # -- A2C (paper: RMSprop, entropy 0.1, gamma 0.9; code: GAE 0.95, value 0.5, clip 0.5)
     num_envs: int = 256
     rollout_steps: int = 15
@@ -90,6 +93,8 @@ class A2CConfig:
             raise ConfigError(f"layers must be >= 0 (0 = domain default), got {self.layers}")
         if not 0.0 <= self.gamma <= 1.0 or not 0.0 <= self.gae_lambda <= 1.0:
             raise ConfigError("gamma and gae_lambda must lie in [0, 1]")
+        if self.tree_batching not in ("level", "kind"):
+            raise ConfigError(f"tree_batching must be level or kind, got {self.tree_batching!r}")
         if self.selection not in ("uniform", "sequential"):
             raise ConfigError(f"selection must be uniform or sequential, got {self.selection!r}")
         return self

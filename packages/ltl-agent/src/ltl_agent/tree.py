@@ -28,6 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import torch
+import torch.nn.functional as F
 from torch import nn
 
 from .errors import UnsupportedOperatorError
@@ -96,7 +97,7 @@ class TreePlan:
     env: torch.Tensor
     """(n,) environment of each sorted node: gathers its observation features."""
     children: torch.Tensor
-    """(n, 2) sorted positions of each node's children (0 where absent; never read)."""
+    """(n, 2) sorted positions of each node's children (-1 where absent)."""
     prev_self: torch.Tensor
     """(n,) position of the same node in the previous step's state (pad at an episode start)."""
     prev_parent: torch.Tensor
@@ -105,6 +106,9 @@ class TreePlan:
     """(N,) sorted position of each environment's root."""
     slot_pos: np.ndarray
     """(N * max_nodes,) sorted position of every slot (pad where empty); the next plan reads it."""
+    levels: list[tuple[int, int, torch.Tensor, torch.Tensor, torch.Tensor]] | None = None
+    """Per height: (start, end, rows (G, P) padded with end-start, modules (G,), unpad (n_l,)) --
+    the level's groups stacked for one batched-matmul call over all its kinds."""
 
     @property
     def pad(self) -> int:
@@ -189,7 +193,7 @@ def make_plan(
     env = order // m
     base = (env * m)[:, None]
     ch = children.reshape(-1, 2)[order]
-    child_pos = np.where(ch >= 0, slot_pos[base + np.maximum(ch, 0)], 0)
+    child_pos = np.where(ch >= 0, slot_pos[base + np.maximum(ch, 0)], -1)
 
     # parent slot of every slot (-1 for roots and empty slots)
     parent = np.full((n_envs, m), -1, dtype=np.int64)
@@ -218,9 +222,24 @@ def make_plan(
     def t(a: np.ndarray) -> torch.Tensor:
         return torch.from_numpy(np.ascontiguousarray(a, dtype=np.int64))
 
+    levels = []
+    heights = np.array([g[3] for g in groups])
+    for h in np.unique(heights):
+        members = [groups[i] for i in np.flatnonzero(heights == h)]
+        ls, le = members[0][0], members[-1][1]
+        width = max(e - s for s, e, _, _ in members)
+        rows = np.full((len(members), width), le - ls, dtype=np.int64)
+        unpad = np.empty(le - ls, dtype=np.int64)
+        for g, (s, e, _, _) in enumerate(members):
+            rows[g, : e - s] = np.arange(s - ls, e - ls)
+            unpad[s - ls : e - ls] = g * width + np.arange(e - s)
+        mods = np.array([mod for _, _, mod, _ in members], dtype=np.int64)
+        levels.append((int(ls), int(le), t(rows), t(mods), t(unpad)))
+
     return TreePlan(
         n_envs=n_envs, max_nodes=m, groups=groups, env=t(env), children=t(child_pos),
         prev_self=t(prev_self), prev_parent=t(prev_parent), root=t(root), slot_pos=slot_pos,
+        levels=levels,
     )
 
 
@@ -253,6 +272,8 @@ class TreeNetwork(nn.Module):
     ) -> None:
         super().__init__()
         self.vocabulary = dict(vocabulary)
+        self.fused = True
+        self._features = features
         self.hidden = hidden
         self.layers = layers
         self.message = message
@@ -295,6 +316,104 @@ class TreeNetwork(nn.Module):
         self, features: torch.Tensor, plan: TreePlan, prev: TreeState | None
     ) -> tuple[torch.Tensor, TreeState]:
         """One time step: ``features`` (N, F) -> root states (N, hidden) and the new state."""
+        if self.fused:
+            return self.forward_levels(features, plan, prev)
+        return self.forward_groups(features, plan, prev)
+
+    def stacked_weights(self) -> dict[str, list[torch.Tensor]]:
+        """Every kind's weights stacked along a leading kind axis, first-layer inputs zero-padded
+        to the binary size (a missing child's input slot is zero, so the padding is inert)."""
+        din = self._features + 3 * self.message
+        out: dict[str, list[torch.Tensor]] = {"w_ih": [], "b_ih": [], "w_hh": [], "b_hh": []}
+        for layer in range(self.layers):
+            cells = [net.cells[layer] for net in self._net_list]
+            if self.recurrent:
+                w = [c.weight_ih for c in cells]
+                out["w_hh"].append(torch.stack([c.weight_hh for c in cells]))
+                out["b_hh"].append(torch.stack([c.bias_hh for c in cells]))
+                out["b_ih"].append(torch.stack([c.bias_ih for c in cells]))
+            else:
+                w = [c.weight for c in cells]
+                out["b_ih"].append(torch.stack([c.bias for c in cells]))
+            if layer == 0:
+                w = [F.pad(x, (0, din - x.shape[1])) for x in w]
+            out["w_ih"].append(torch.stack(w))
+        out["w_out"] = [torch.stack([net.out.weight for net in self._net_list])]
+        out["b_out"] = [torch.stack([net.out.bias for net in self._net_list])]
+        return out
+
+    def forward_levels(
+        self, features: torch.Tensor, plan: TreePlan, prev: TreeState | None
+    ) -> tuple[torch.Tensor, TreeState]:
+        """Same as :meth:`forward_groups`, but each height level is ONE batched matmul per layer
+        over all its kinds (``torch.baddbmm`` on per-kind weights gathered by kind): far fewer,
+        larger ops, which is what a CPU needs for small sub-networks."""
+        assert plan.levels is not None
+        n, S, H, L = plan.pad, self.message, self.hidden, self.layers
+        w = self.stacked_weights()
+        x_obs = features.index_select(0, plan.env)
+        recurrent = prev is not None and self.recurrent
+        h_prev = prev.hidden.index_select(0, plan.prev_self) if recurrent else None
+        d_in = (prev.down.index_select(0, plan.prev_parent) if recurrent
+                else features.new_zeros(n, S))
+        hs: list[torch.Tensor] = []
+        ups: list[torch.Tensor] = []
+        downs: list[torch.Tensor] = []
+        for ls, le, rows, mods, unpad in plan.levels:
+            nl = le - ls
+            if ups:
+                up_all = torch.cat([*ups, features.new_zeros(1, S)], 0)
+                ch = plan.children[ls:le]
+                ch = torch.where(ch < 0, torch.full_like(ch, up_all.shape[0] - 1), ch)
+                child = up_all.index_select(0, ch.reshape(-1)).reshape(nl, 2 * S)
+            else:
+                child = features.new_zeros(nl, 2 * S)
+            x = torch.cat([x_obs[ls:le], d_in[ls:le], child, ], 1)
+            x = torch.cat([x, x.new_zeros(1, x.shape[1])], 0)[rows]  # (G, P, din)
+            if h_prev is not None:
+                hp = torch.cat([h_prev[ls:le], h_prev.new_zeros(1, L, H)], 0)[rows]
+            else:
+                hp = None
+            states = []
+            inp = x
+            for layer in range(L):
+                gi = torch.baddbmm(w["b_ih"][layer][mods].unsqueeze(1), inp,
+                                   w["w_ih"][layer][mods].transpose(1, 2))
+                if not self.recurrent:
+                    inp = torch.tanh(gi)
+                else:
+                    b_hh = w["b_hh"][layer][mods].unsqueeze(1)
+                    if hp is None:
+                        gh = b_hh.expand(-1, gi.shape[1], -1)
+                        h_l = None
+                    else:
+                        h_l = hp[:, :, layer]
+                        gh = torch.baddbmm(b_hh, h_l, w["w_hh"][layer][mods].transpose(1, 2))
+                    i_r, i_z, i_n = gi.chunk(3, 2)
+                    h_r, h_z, h_n = gh.chunk(3, 2)
+                    r = torch.sigmoid(i_r + h_r)
+                    z = torch.sigmoid(i_z + h_z)
+                    cand = torch.tanh(i_n + r * h_n)
+                    inp = (1 - z) * cand if h_l is None else cand + z * (h_l - cand)
+                states.append(inp)
+            hcat = torch.cat(states, 2)  # (G, P, L*H)
+            msg = torch.baddbmm(w["b_out"][0][mods].unsqueeze(1), hcat,
+                                w["w_out"][0][mods].transpose(1, 2))
+            g, p = rows.shape
+            h_level = hcat.reshape(g * p, L, H).index_select(0, unpad)
+            up, down = msg.reshape(g * p, 2 * S).index_select(0, unpad).split(S, 1)
+            hs.append(h_level)
+            ups.append(up)
+            downs.append(down)
+        hidden = torch.cat([*hs, features.new_zeros(1, L, H)], 0)
+        down_all = torch.cat([*downs, features.new_zeros(1, S)], 0)
+        root = hidden.index_select(0, plan.root)[:, -1]
+        return root, TreeState(hidden, down_all, plan)
+
+    def forward_groups(
+        self, features: torch.Tensor, plan: TreePlan, prev: TreeState | None
+    ) -> tuple[torch.Tensor, TreeState]:
+        """One sub-network call per (height, kind) group."""
         n = plan.pad
         x_obs = features.index_select(0, plan.env)
         if prev is None or not self.recurrent:
