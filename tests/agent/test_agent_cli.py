@@ -1,0 +1,49 @@
+"""The ltl-agent command line: train, eval (JSON), plot, resume, and one-line errors."""
+
+from __future__ import annotations
+
+import json
+
+from click.testing import CliRunner
+
+from ltl_agent.cli import main
+
+
+def test_train_eval_plot_round_trip(symbol_corpus, tmp_path):
+    run = tmp_path / "run"
+    r = CliRunner().invoke(main, [
+        "train", str(symbol_corpus), "--model", "no-time", "--out", str(run), "--num-envs", "32",
+        "--total-env-steps", str(32 * 15 * 4), "--eval-interval", "2", "--no-progress",
+        "--set", "log_interval=2", "--set", "checkpoint_interval=2",
+    ])
+    assert r.exit_code == 0, r.output
+    assert "SPS" in r.output and "train success" in r.output and "eval update 2" in r.output
+    r = CliRunner().invoke(main, ["eval", str(run), str(symbol_corpus), "--seeds", "0,1"])
+    assert r.exit_code == 0, r.output
+    payload = json.loads((run / "eval.json").read_text())
+    assert payload["model"] == "no-time"
+    assert {(x["split"], x["seed"]) for x in payload["results"]} == {
+        (s, seed) for s in ("test-in", "test-1-10") for seed in (0, 1)
+    }
+    out = tmp_path / "curves.png"
+    r = CliRunner().invoke(main, ["plot", str(run), str(run), "--out", str(out)])
+    assert r.exit_code == 0, r.output
+    assert out.read_bytes()[:4] == b"\x89PNG"
+
+
+def test_resume_of_a_finished_run_says_so(symbol_corpus, tmp_path):
+    run = tmp_path / "run"
+    args = ["train", str(symbol_corpus), "--out", str(run), "--num-envs", "16",
+            "--total-env-steps", str(16 * 15), "--eval-interval", "0", "--no-progress"]
+    assert CliRunner().invoke(main, args).exit_code == 0
+    r = CliRunner().invoke(main, ["train", "--resume", str(run), "--no-progress"])
+    assert r.exit_code == 0 and "nothing to do" in r.output
+
+
+def test_errors_are_one_line_messages(symbol_corpus, tmp_path):
+    r = CliRunner().invoke(main, ["eval", str(tmp_path / "missing"), str(symbol_corpus)])
+    assert r.exit_code == 1 and "Error: no checkpoint at" in r.output
+    assert "Traceback" not in r.output
+    r = CliRunner().invoke(main, ["train", str(symbol_corpus), "--out", str(tmp_path / "x"),
+                                  "--set", "entropy_coef"])
+    assert r.exit_code == 2
