@@ -17,6 +17,7 @@ import torch
 from ltl_datagen.corpus import Corpus
 
 from .envs import check_corpus, make_env
+from .errors import LtlAgentError
 from .models import Agent, EnvSpec
 
 
@@ -65,6 +66,7 @@ def evaluate_split(
     target = n_formulas if not max_formulas else min(n_formulas, max_formulas)
     n = max(1, min(num_envs, target))
     env = make_env(corpus, split, n, seed=seed, selection="sequential")
+    ids = np.asarray(corpus.column("id"))[corpus.split_indices(split)]
     obs, _ = env.reset(seed=seed)
     was_training = agent.training
     agent.eval()
@@ -88,6 +90,12 @@ def evaluate_split(
         for i in np.flatnonzero(done):
             k = int(episode[i])
             if k < target:
+                if int(info["formula_id"][i]) != int(ids[k]):  # the env's sequential contract
+                    raise LtlAgentError(
+                        f"evaluation of {split!r}: episode {k} ran formula id "
+                        f"{int(info['formula_id'][i])}, expected {int(ids[k])} (sequential "
+                        "selection did not hand formulas out in split order)"
+                    )
                 success[k] = bool(info["success"][i])
                 steps[k] = first_accept[i]
                 if "shortest" in info:
