@@ -77,8 +77,10 @@ def main() -> None:
 @click.option("--set", "overrides", multiple=True, metavar="KEY=VALUE",
               help="Any other A2CConfig field, e.g. --set entropy_coef=0.05 (repeatable).")
 @click.option("--no-progress", is_flag=True, help="Log lines instead of a progress bar.")
+@click.option("--stop-after", type=int, default=None,
+              help="Checkpoint and stop after this many updates (continue with --resume).")
 def train(corpus, model, out, resume, seed, num_envs, total_env_steps, lr, no_curriculum,
-          eval_interval, overrides, no_progress) -> None:
+          eval_interval, overrides, no_progress, stop_after) -> None:
     """Train MODEL on CORPUS's train split (the domain is read from the corpus)."""
     from .train import train as run_train
 
@@ -89,7 +91,8 @@ def train(corpus, model, out, resume, seed, num_envs, total_env_steps, lr, no_cu
         corpus = corpus or ckpt.config.extra.get("corpus")
         if not corpus:
             raise click.UsageError("give the CORPUS to resume on")
-        _run(run_train, corpus, resume, resume=True, progress=not no_progress, log=click.echo)
+        _run(run_train, corpus, resume, resume=True, progress=not no_progress, log=click.echo,
+             stop_after=stop_after)
         return
     if not corpus or not out:
         raise click.UsageError("train needs CORPUS and --out (or --resume RUN)")
@@ -99,7 +102,8 @@ def train(corpus, model, out, resume, seed, num_envs, total_env_steps, lr, no_cu
         **_parse_set(overrides),
     )
     _run(config.validate)
-    _run(run_train, corpus, out, config, progress=not no_progress, log=click.echo)
+    _run(run_train, corpus, out, config, progress=not no_progress, log=click.echo,
+         stop_after=stop_after)
 
 
 @main.command("eval")
