@@ -361,14 +361,14 @@ class TreeNetwork(nn.Module):
         downs: list[torch.Tensor] = []
         for ls, le, rows, mods, unpad in plan.levels:
             nl = le - ls
-            if ups:
+            parts = [x_obs[ls:le], d_in[ls:le]]
+            if ups:  # operators; the leaves (height 0) have no child inputs at all
                 up_all = torch.cat([*ups, features.new_zeros(1, S)], 0)
                 ch = plan.children[ls:le]
                 ch = torch.where(ch < 0, torch.full_like(ch, up_all.shape[0] - 1), ch)
-                child = up_all.index_select(0, ch.reshape(-1)).reshape(nl, 2 * S)
-            else:
-                child = features.new_zeros(nl, 2 * S)
-            x = torch.cat([x_obs[ls:le], d_in[ls:le], child, ], 1)
+                parts.append(up_all.index_select(0, ch.reshape(-1)).reshape(nl, 2 * S))
+            x = torch.cat(parts, 1)
+            din = x.shape[1]
             x = torch.cat([x, x.new_zeros(1, x.shape[1])], 0)[rows]  # (G, P, din)
             if h_prev is not None:
                 hp = torch.cat([h_prev[ls:le], h_prev.new_zeros(1, L, H)], 0)[rows]
@@ -377,8 +377,10 @@ class TreeNetwork(nn.Module):
             states = []
             inp = x
             for layer in range(L):
-                gi = torch.baddbmm(w["b_ih"][layer][mods].unsqueeze(1), inp,
-                                   w["w_ih"][layer][mods].transpose(1, 2))
+                w_ih = w["w_ih"][layer][mods]
+                if layer == 0 and din < w_ih.shape[2]:
+                    w_ih = w_ih[:, :, :din]
+                gi = torch.baddbmm(w["b_ih"][layer][mods].unsqueeze(1), inp, w_ih.transpose(1, 2))
                 if not self.recurrent:
                     inp = torch.tanh(gi)
                 else:
