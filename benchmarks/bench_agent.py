@@ -2,8 +2,8 @@
 
 Prints ONE JSON line. For each domain it measures full A2C updates (env steps, forward, backward
 through the 15-step rollout, RMSprop) of the structured model ("ours") with the batched tree
-network (one batched matmul per tree level; also reported: one GRU call per level and kind),
-and the same model (same weights and modules) evaluated per formula and per node (the
+network (one GRU call per tree level and kind; also reported: one batched matmul per level over
+all kinds), and the same model (same weights and modules) evaluated per formula and per node (the
 straightforward implementation), and reports env steps/s of both and their ratio.
 
     python benchmarks/bench_agent.py [--symbol CORPUS] [--craft CORPUS] [--num-envs 256]
@@ -67,9 +67,9 @@ def bench_domain(corpus_path: Path, num_envs: int, updates: int, ref_envs: int) 
     config = config.resolved(spec.domain)
     torch.manual_seed(0)
     agent = build_agent(spec, config)
-    agent.tree.fused = False
-    per_kind = throughput(agent, env, config, updates)
     agent.tree.fused = True
+    per_level = throughput(agent, env, config, updates)
+    agent.tree.fused = False
     batched = throughput(agent, env, config, updates)
     ref = ReferenceAgent(spec, config)
     ref.load_state_dict(agent.state_dict())
@@ -80,7 +80,7 @@ def bench_domain(corpus_path: Path, num_envs: int, updates: int, ref_envs: int) 
         "corpus": str(corpus_path), "train_formulas": len(elements),
         "mean_elements": round(float(elements.mean()), 2), "num_envs": num_envs,
         "layers": config.layers, "batched_steps_per_s": round(batched),
-        "batched_per_kind_steps_per_s": round(per_kind),
+        "batched_per_level_steps_per_s": round(per_level),
         "reference_envs": ref_envs, "reference_steps_per_s": round(reference, 1),
         "speedup": round(batched / reference, 1),
     }

@@ -39,9 +39,9 @@ class A2CConfig:
     """Formula embedding size of the no-structure baseline (paper: 32)."""
     craft_features: int = 64
     """Output size of the co-trained Craft CNN shared by all nodes."""
-    tree_batching: str = "level"
-    """level: one batched matmul per tree level over all kinds (per-kind weights gathered);
-    kind: one sub-network call per (level, kind) group. Same numbers, different speed."""
+    tree_batching: str = "kind"
+    """kind: one GRU call per (level, kind) group; level: one batched matmul per tree level over
+    all kinds (per-kind weights gathered). Same numbers; "kind" measured faster here."""
     # -- A2C (paper: RMSprop, entropy 0.1, gamma 0.9; code: GAE 0.95, value 0.5, clip 0.5)
     num_envs: int = 256
     rollout_steps: int = 15

@@ -272,7 +272,7 @@ class TreeNetwork(nn.Module):
     ) -> None:
         super().__init__()
         self.vocabulary = dict(vocabulary)
-        self.fused = True
+        self.fused = False
         self._features = features
         self.hidden = hidden
         self.layers = layers
