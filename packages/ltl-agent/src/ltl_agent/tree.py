@@ -415,38 +415,50 @@ class TreeNetwork(nn.Module):
     def forward_groups(
         self, features: torch.Tensor, plan: TreePlan, prev: TreeState | None
     ) -> tuple[torch.Tensor, TreeState]:
-        """One sub-network call per (height, kind) group."""
-        n = plan.pad
-        x_obs = features.index_select(0, plan.env)
+        """One sub-network call per (height, kind) group.
+
+        Inputs are cut into per-group pieces with ``split`` (one autograd node whose backward is a
+        single concatenation), never with per-group slices or gathers of the whole batch: each of
+        those would zero-fill a batch-sized gradient in the backward pass, which dominated the
+        run time before.
+        """
+        assert plan.levels is not None
+        n, S = plan.pad, self.message
+        sizes = [e - s for s, e, _, _ in plan.groups]
+        x_parts = features.index_select(0, plan.env).split(sizes)
         if prev is None or not self.recurrent:
-            h_prev = features.new_zeros(n, self.layers, self.hidden)
+            h_parts = features.new_zeros(n, self.layers, self.hidden).split(sizes)
+            d_parts = features.new_zeros(n, S).split(sizes)
         else:
-            h_prev = prev.hidden.index_select(0, plan.prev_self)
-        if prev is None or not self.recurrent:
-            d_in = features.new_zeros(n, self.message)
-        else:
-            d_in = prev.down.index_select(0, plan.prev_parent)
+            h_parts = prev.hidden.index_select(0, plan.prev_self).split(sizes)
+            d_parts = prev.down.index_select(0, plan.prev_parent).split(sizes)
         hs: list[torch.Tensor] = []
         ups: list[torch.Tensor] = []
         downs: list[torch.Tensor] = []
-        up_done: torch.Tensor | None = None
-        level_start, level = 0, 0
-        for start, end, mod, height in plan.groups:
-            net = self._net_list[mod]
-            if height != level:
-                level, level_start = height, start
-                up_done = torch.cat(ups, 0)
-            parts = [x_obs[start:end], d_in[start:end]]
-            if net.arity:
-                assert up_done is not None and level_start <= start
-                idx = plan.children[start:end, : net.arity].reshape(-1)
-                parts.append(up_done.index_select(0, idx).reshape(end - start, -1))
-            h, up, down = net(torch.cat(parts, 1), h_prev[start:end])
-            hs.append(h)
-            ups.append(up)
-            downs.append(down)
+        g = 0
+        for ls, le, *_ in plan.levels:
+            first = g
+            while g < len(plan.groups) and plan.groups[g][0] < le:
+                g += 1
+            child_parts: tuple[torch.Tensor, ...] = ()
+            if ups:  # operators: gather all of this level's child messages at once
+                up_all = torch.cat([*ups, features.new_zeros(1, S)], 0)
+                ch = plan.children[ls:le]
+                ch = torch.where(ch < 0, torch.full_like(ch, up_all.shape[0] - 1), ch)
+                child = up_all.index_select(0, ch.reshape(-1)).reshape(le - ls, 2 * S)
+                child_parts = child.split(sizes[first:g])
+            for j in range(first, g):
+                net = self._net_list[plan.groups[j][2]]
+                parts = [x_parts[j], d_parts[j]]
+                if net.arity:
+                    c = child_parts[j - first]
+                    parts.append(c if net.arity == 2 else c[:, :S])
+                h, up, down = net(torch.cat(parts, 1), h_parts[j])
+                hs.append(h)
+                ups.append(up)
+                downs.append(down)
         hidden = torch.cat([*hs, features.new_zeros(1, self.layers, self.hidden)], 0)
-        down_all = torch.cat([*downs, features.new_zeros(1, self.message)], 0)
+        down_all = torch.cat([*downs, features.new_zeros(1, S)], 0)
         root = hidden.index_select(0, plan.root)[:, -1]
         return root, TreeState(hidden, down_all, plan)
 
