@@ -35,3 +35,15 @@ def test_constant_traces_cover_every_valuation_for_craft_too():
         f = batch.to_formula(i, CRAFT)
         for v in (0, 5, 511):
             assert got[i, v] == holds(f, _sets([v] * 15, CRAFT))
+
+
+def test_renumbered_constant_check_equals_the_full_one():
+    from ltl_datagen.bitparallel import batch_constant_accepted
+
+    for domain in (SYMBOL, CRAFT):
+        rng = np.random.default_rng(1)
+        batch = sample_trees(rng.integers(1, 21, 3000), domain, rng)
+        full = evaluate(batch, constant_traces(domain, 15), 15, domain).any(axis=1)
+        fast = batch_constant_accepted(batch, domain, 15)
+        assert np.array_equal(full, fast)
+        assert 0.5 < full.mean() < 1.0

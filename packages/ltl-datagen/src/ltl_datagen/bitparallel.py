@@ -101,3 +101,28 @@ def evaluate(batch: TreeBatch, masks: np.ndarray, horizon: int, domain: Domain) 
 def _until(x: np.ndarray, y: np.ndarray, full) -> np.ndarray:
     a = x | y
     return (((a + y) ^ a ^ y) >> _DTYPE(1)) & full
+
+
+def batch_constant_accepted(batch: TreeBatch, domain: Domain, horizon: int) -> np.ndarray:
+    """Whether some constant sequence satisfies each tree: bool ``(len(batch),)``.
+
+    Truth on a constant trace depends only on the tree's own propositions, so each tree's
+    propositions are renumbered ``0..m-1`` in place and only the ``2**m_max`` constant traces
+    over ``m_max`` (the most any tree of the batch uses) are evaluated: 32 instead of 512 for
+    Craft training trees (at most 5 leaves), the same 32 for Symbol.
+    """
+    leaf = batch.arity == 0
+    cols = np.arange(batch.arity.shape[1])[None, :] < batch.n_nodes[:, None]
+    present = np.zeros((len(batch), domain.k), dtype=bool)
+    rows = np.nonzero(leaf & cols)
+    present[rows[0], batch.label[rows].astype(np.int64)] = True
+    rank = np.cumsum(present, axis=1) - 1
+    m = int(present.sum(axis=1).max(initial=0))
+    relabelled = batch.take(np.arange(len(batch)))
+    relabelled.label = np.where(
+        leaf, rank[np.arange(len(batch))[:, None], batch.label.astype(np.int64)], batch.label
+    ).astype(np.int8)
+    small = Domain(
+        domain.name, domain.propositions[: max(m, 1)], domain.unary_ops, domain.binary_ops
+    )
+    return evaluate(relabelled, constant_traces(small, horizon), horizon, small).any(axis=1)

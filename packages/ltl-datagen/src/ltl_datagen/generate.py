@@ -35,7 +35,7 @@ from typing import Any
 
 import numpy as np
 
-from .bitparallel import constant_traces, evaluate
+from .bitparallel import batch_constant_accepted
 from .corpus import FormulaRecord, write_corpus
 from .domains import Domain, get_domain
 from .errors import LtlDatagenError
@@ -155,9 +155,7 @@ def run_task(
     batch = sample_trees(sizes, domain, rng)
     t1 = time.perf_counter()
     if hard.reject_constant:
-        survive = ~evaluate(batch, constant_traces(domain, hard.horizon), hard.horizon, domain).any(
-            1
-        )
+        survive = ~batch_constant_accepted(batch, domain, hard.horizon)
     else:
         survive = np.ones(len(batch), dtype=bool)
     t2 = time.perf_counter()

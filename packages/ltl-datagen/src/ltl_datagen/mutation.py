@@ -16,7 +16,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from .bitparallel import constant_traces, evaluate
+from .bitparallel import batch_constant_accepted
 from .counting import sample_accepted
 from .domains import Domain
 from .formula import Formula
@@ -99,8 +99,7 @@ def find_partner(
     ops = set(domain.unary_ops) | set(domain.binary_ops)
     if hardness.reject_constant and a.formula.operators() <= ops:
         # Mutants of a formula built from the domain's operators can be pre-filtered in batch.
-        consts = constant_traces(domain, hardness.horizon)
-        keep = ~evaluate(formulas_to_batch(raw, domain), consts, hardness.horizon, domain).any(1)
+        keep = ~batch_constant_accepted(formulas_to_batch(raw, domain), domain, hardness.horizon)
     trace_seed = int(rng.integers(2**63))
     stats["mutants"] = stats.get("mutants", 0) + len(raw)
     lo, hi = size_range
