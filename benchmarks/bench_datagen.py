@@ -1,6 +1,7 @@
 """Benchmark: `ltl-datagen make` at the issue's scale, printed as one JSON line.
 
 Usage: python benchmarks/bench_datagen.py [--n 10000] [--n-test 1000] [--jobs 2] [--domain symbol]
+       [--keep corpus.parquet]
 
 Measures wall time, formulas per second, candidates and Spot calls per accepted formula, where the
 CPU time goes (summed over workers), and the peak resident memory of the whole process tree
@@ -10,7 +11,9 @@ CPU time goes (summed over workers), and the peak resident memory of the whole p
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
+import shutil
 import tempfile
 import threading
 import time
@@ -25,10 +28,8 @@ def _tree_rss() -> int:
     me = psutil.Process()
     total = me.memory_info().rss
     for child in me.children(recursive=True):
-        try:
+        with contextlib.suppress(psutil.Error):
             total += child.memory_info().rss
-        except psutil.Error:
-            pass
     return total
 
 
@@ -39,6 +40,7 @@ def main() -> None:
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--domain", default="symbol")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--keep", type=Path, default=None, help="Also keep the corpus at this path.")
     args = ap.parse_args()
 
     peak = [0]
@@ -54,8 +56,11 @@ def main() -> None:
     cfg = GenerationConfig(domain=args.domain, n_train=args.n, n_test=args.n_test, seed=args.seed)
     with tempfile.TemporaryDirectory() as tmp:
         start = time.perf_counter()
-        stats = make_corpus(cfg, Path(tmp) / "bench.parquet", jobs=args.jobs)
+        out = Path(tmp) / "bench.parquet"
+        stats = make_corpus(cfg, out, jobs=args.jobs)
         wall = time.perf_counter() - start
+        if args.keep is not None:
+            shutil.copyfile(out, args.keep)
     done.set()
     sampler.join()
     splits = stats["splits"]
