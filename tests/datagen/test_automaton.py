@@ -155,3 +155,17 @@ def test_counts_agree_with_mona_through_ltlf2dfa(random_formulas, tmp_path):
         assert ours == theirs, f
         checked += 1
     assert checked >= 50
+
+
+def test_wide_alphabets_compile_through_letter_classes():
+    # 12 propositions: 4,096 valuations, but the automaton only distinguishes a few letters.
+    f = parse("(c1 U a) & (c2 U b) & G(c3 U c) & F(c4 U d) & (c5 U e) & (c6 U g)")
+    props = tuple(sorted(f.propositions()))
+    dfa = compile_formula(f, props)
+    assert dfa.table.shape[1] == 4096
+    rng = np.random.default_rng(0)
+    for _ in range(300):
+        n = int(rng.integers(1, 8))
+        vals = rng.integers(0, 4096, n)
+        trace = [frozenset(p for i, p in enumerate(props) if (v >> i) & 1) for v in vals]
+        assert dfa.accepts(trace) == holds(f, trace)

@@ -130,47 +130,65 @@ def _dead_states(table: np.ndarray, accepting: np.ndarray) -> np.ndarray:
         live = grown
 
 
-def minimize(table: np.ndarray, accepting: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Minimal complete DFA of the part reachable from state 0, states in BFS order."""
-    table = np.asarray(table, dtype=np.int64)
-    n = len(table)
-    # Keep only states reachable from 0 (breadth-first order doubles as the final numbering).
-    order = [0]
-    seen = {0}
-    rows = table.tolist()
+def _bfs(rows: list[list[int]], start: int) -> list[int]:
+    """States reachable from ``start``, in breadth-first order (successors by valuation)."""
+    order, seen = [start], {start}
     for s in order:
         for d in rows[s]:
             if d not in seen:
                 seen.add(d)
                 order.append(d)
+    return order
+
+
+def minimize(table: np.ndarray, accepting: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Minimal complete DFA of the part reachable from state 0, states in BFS order.
+
+    The numbering is canonical: equal languages give equal tables whatever the input numbering.
+    """
+    rows = np.asarray(table, dtype=np.int64).tolist()
+    order = _bfs(rows, 0)
     # Moore refinement: split classes by (own class, classes of all successors) until stable.
-    cls = [int(bool(accepting[s])) for s in range(n)]
-    count = len({cls[s] for s in order})
+    cls = {s: int(bool(accepting[s])) for s in order}
+    count = len(set(cls.values()))
     while True:
         ids: dict[tuple[int, ...], int] = {}
-        new = cls[:]
-        for s in order:
-            key = (cls[s], *[cls[d] for d in rows[s]])
-            new[s] = ids.setdefault(key, len(ids))
-        cls = new
+        cls = {s: ids.setdefault((cls[s], *[cls[d] for d in rows[s]]), len(ids)) for s in order}
         if len(ids) == count:
             break
         count = len(ids)
-    # Number classes by first appearance in a BFS from the initial state.
-    number: dict[int, int] = {}
-    rep: list[int] = []
-    queue = [0]
-    number[cls[0]] = 0
-    rep.append(0)
-    for s in queue:
-        for d in rows[s]:
-            if cls[d] not in number:
-                number[cls[d]] = len(rep)
-                rep.append(d)
-                queue.append(d)
-    new_table = np.array([[number[cls[d]] for d in rows[s]] for s in rep], dtype=np.int32)
-    new_acc = np.array([bool(accepting[s]) for s in rep], dtype=bool)
+    rep: dict[int, int] = {}
+    for s in order:
+        rep.setdefault(cls[s], s)
+    quotient = {c: [cls[d] for d in rows[s]] for c, s in rep.items()}
+    final = _bfs(quotient, cls[0])  # type: ignore[arg-type]
+    number = {c: i for i, c in enumerate(final)}
+    new_table = np.array([[number[d] for d in quotient[c]] for c in final], dtype=np.int32)
+    new_acc = np.array([bool(accepting[rep[c]]) for c in final], dtype=bool)
     return new_table, new_acc
+
+
+def _letters(succ: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Group valuations the NFA cannot tell apart: ``(columns of succ per letter, letter of v)``.
+
+    Letters are numbered by their first valuation, so a breadth-first numbering over letters
+    equals one over valuations. Craft formulas with their closer twins have up to 2**18
+    valuations but only a handful of letters; everything after this runs on the letters.
+    """
+    n, width = succ.shape
+    if succ.dtype == object:
+        index: dict[tuple[int, ...], int] = {}
+        inv = np.array([index.setdefault(col, len(index)) for col in map(tuple, succ.T.tolist())])
+        first = np.array([int(np.flatnonzero(inv == j)[0]) for j in range(len(index))])
+    else:
+        cols = np.ascontiguousarray(succ.T)
+        keys = cols.view(np.dtype((np.void, cols.dtype.itemsize * n))).reshape(width)
+        _, first, inv = np.unique(keys, return_index=True, return_inverse=True)
+        inv = inv.reshape(-1)
+    order = np.argsort(first, kind="stable")
+    rank = np.empty(len(order), dtype=np.int64)
+    rank[order] = np.arange(len(order))
+    return succ[:, first[order]], rank[inv]
 
 
 def _eval_bdd(cond, var_to_bit: dict[int, int], bits: np.ndarray, memo: dict) -> np.ndarray:
@@ -244,33 +262,29 @@ def _spot_to_dfa(f_spot, propositions: tuple[str, ...]) -> tuple[np.ndarray, np.
         reach = grown
     lasso = buchi & np.diagonal(reach)
     acc_states = lasso | (reach[:, lasso].any(axis=1) if lasso.any() else False)
-    # Subset construction over the (usually already deterministic) NFA; the empty set is the sink.
+    # Subset construction over letters (the NFA is usually deterministic already); the empty
+    # set is the rejecting sink.
+    letters, letter_of = _letters(succ)
+    succ_rows = [[int(x) for x in row] for row in letters.tolist()]
     init = aut.get_init_state_number()
-    succ_rows = [[int(x) for x in row] for row in succ.tolist()]
     ids = {1 << init: 0}
     subsets = [1 << init]
     rows: list[list[int]] = []
     for x in subsets:
-        members = [s for s in range(n) if (x >> s) & 1]
-        if len(members) == 1:
-            nxt = succ_rows[members[0]]
-        else:
-            nxt = [0] * width
-            for s in members:
+        nxt = [0] * letters.shape[1]
+        for s in range(n):
+            if (x >> s) & 1:
                 nxt = [a | b for a, b in zip(nxt, succ_rows[s])]
-        row = []
         for key in nxt:
-            j = ids.get(key)
-            if j is None:
-                j = ids[key] = len(subsets)
+            if key not in ids:
+                ids[key] = len(subsets)
                 subsets.append(key)
-            row.append(j)
-        rows.append(row)
-    table = np.array(rows, dtype=np.int32)
+        rows.append([ids[key] for key in nxt])
     accepting = np.array(
         [any(acc_states[s] for s in range(n) if (x >> s) & 1) for x in subsets], dtype=bool
     )
-    return minimize(table, accepting)
+    small, accepting = minimize(np.array(rows, dtype=np.int64), accepting)
+    return np.ascontiguousarray(small[:, letter_of]), accepting
 
 
 def compile_formula(formula: Formula | str, propositions: Sequence[str] | None = None) -> DFA:
