@@ -46,3 +46,29 @@ def test_constant_prefilter_rejects_only_formulas_the_exact_filter_rejects():
     for i in np.flatnonzero(~const)[:100]:
         v = judge(batch.to_formula(int(i), SYMBOL).canonicalize(), SYMBOL, CFG)
         assert v.reason != "constant sequence accepted"
+
+
+def test_two_piece_option_rejects_one_valuation_then_a_constant():
+    from ltl_datagen.automaton import compile_formula
+    from ltl_datagen.hardness import two_piece_accepted
+
+    # accepted exactly by traces starting with a, then !a forever: no constant, but two pieces
+    f = parse("a & X G !a & G(b -> X b) & !b & F b")
+    dfa = compile_formula(f, ("a", "b"))
+    assert not judge(f, SYMBOL, CFG).reason.startswith("constant")
+    assert two_piece_accepted(dfa, 15, SYMBOL)
+    v = judge(f, SYMBOL, HardnessConfig(reject_two_piece=True))
+    assert v.reason == "two-piece sequence accepted"
+    hard = parse("G(a <-> X !a) & G(b <-> X !b) & (a U b)")
+    assert not two_piece_accepted(compile_formula(hard, ("a", "b")), 15, SYMBOL)
+    assert judge(hard, SYMBOL, HardnessConfig(reject_two_piece=True)).accepted
+
+
+def test_stats_blind_agent_finds_the_best_two_piece_trace(tmp_path):
+    from ltl_datagen.corpus import read_corpus, write_formula_list
+    from ltl_datagen.stats import split_stats
+
+    formulas = ["a & X G !a", "a & X G !a & c", "b & X G !b", "!a & X G a & d"]
+    write_formula_list(tmp_path / "c.parquet", {"train": formulas}, SYMBOL)
+    s = split_stats(read_corpus(tmp_path / "c.parquet"), "train")
+    assert s.blind_share == 0.75  # {a,b,c} then {} solves the first three

@@ -99,6 +99,13 @@ def main() -> None:
     help="Reject formulas that some constant sequence satisfies.",
 )
 @click.option(
+    "--reject-two-piece/--allow-two-piece",
+    default=False,
+    show_default=True,
+    help="Also reject formulas satisfied by one valuation followed by another held to the end "
+    "(formula-blind agents then score far lower; generation is slower).",
+)
+@click.option(
     "--diversity-samples",
     type=click.IntRange(min=1),
     default=100,
@@ -157,6 +164,7 @@ def make(
     size_prior,
     max_accept_ratio,
     reject_constant,
+    reject_two_piece,
     diversity_samples,
     max_overlap,
     mutation_tries,
@@ -195,7 +203,10 @@ def make(
         test_sizes=tuple(_size_range(t) for t in test_sizes.split(",") if t.strip()),
         size_prior=size_prior,
         hardness=HardnessConfig(
-            horizon=horizon, max_accept_ratio=max_accept_ratio, reject_constant=reject_constant
+            horizon=horizon,
+            max_accept_ratio=max_accept_ratio,
+            reject_constant=reject_constant,
+            reject_two_piece=reject_two_piece,
         ),
         diversity=DiversityConfig(
             samples=diversity_samples, max_overlap=max_overlap, tries=mutation_tries

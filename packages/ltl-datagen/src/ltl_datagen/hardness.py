@@ -26,6 +26,10 @@ class HardnessConfig:
     horizon: int = 15
     max_accept_ratio: float = 1e-3
     reject_constant: bool = True
+    #: Also reject formulas accepted by "one valuation, then one valuation held to the end".
+    #: Off by default (DESIGN.md section 3 does not ask for it); see ``ltl-datagen stats``: with
+    #: the default filter one such trace alone solves about a quarter of a Symbol corpus.
+    reject_two_piece: bool = False
     min_states: int = 2
 
     def to_dict(self) -> dict:
@@ -55,6 +59,15 @@ def constant_accepted(dfa: DFA, horizon: int, domain: Domain) -> bool:
     state = np.zeros(local.shape, dtype=np.int64)
     for _ in range(horizon):
         state = dfa.table[state, local]
+    return bool(dfa.accepting[state].any())
+
+
+def two_piece_accepted(dfa: DFA, horizon: int, domain: Domain) -> bool:
+    """Whether some trace ``u v v ... v`` (``horizon`` letters) is accepted."""
+    local = np.unique(dfa.local_valuations(np.arange(1 << domain.k), domain))
+    state = np.broadcast_to(dfa.table[0, local][:, None], (len(local), len(local)))
+    for _ in range(horizon - 1):
+        state = dfa.table[state, local[None, :]]
     return bool(dfa.accepting[state].any())
 
 
@@ -99,6 +112,8 @@ def _judge(formula: Formula, domain: Domain, config: HardnessConfig) -> Verdict:
         return Verdict(formula, dfa, -1, float("nan"), "trivial automaton")
     if config.reject_constant and constant_accepted(dfa, config.horizon, domain):
         return Verdict(formula, dfa, -1, float("nan"), "constant sequence accepted")
+    if config.reject_two_piece and two_piece_accepted(dfa, config.horizon, domain):
+        return Verdict(formula, dfa, -1, float("nan"), "two-piece sequence accepted")
     rows = count_table(dfa, config.horizon, domain.k)
     count = rows[config.horizon][0]
     ratio = acceptance_ratio(count, config.horizon, domain.k)
