@@ -2,6 +2,7 @@
 
 import json
 
+import numpy as np
 from click.testing import CliRunner
 
 from ltl_datagen.cli import main
@@ -54,8 +55,18 @@ def test_stats_table_and_json(small_corpus):
         assert word in r.output
     r = run("stats", str(small_corpus), "--json")
     data = json.loads(r.output)
-    shares = {s["split"]: s["blind_share"] for s in data["splits"]}
-    assert all(0 <= v < 0.5 for v in shares.values())
+    from ltl_datagen.corpus import read_corpus
+
+    c = read_corpus(small_corpus)
+    for s in data["splits"]:
+        # the reported share is exactly what the reported trace achieves
+        trace = np.array([s["blind_trace"]])
+        recs = list(c.records(s["split"]))
+        solved = sum(
+            bool(r.dfa.accepting[r.dfa.run(r.dfa.local_valuations(trace, c.domain))][0])
+            for r in recs
+        )
+        assert len(s["blind_trace"]) == 15 and s["blind_share"] == solved / len(recs)
 
 
 def test_stats_on_a_corrupt_file(tmp_path):
