@@ -77,8 +77,12 @@ class NodeNet(nn.Module):
             else:
                 inp = torch.tanh(cell(inp))
             states.append(inp)
-        h = torch.stack(states, dim=1)
-        up, down = self.out(h.reshape(h.shape[0], -1)).split(self.message, dim=1)
+        if len(states) == 1:  # the same numbers as the general case, two ops fewer
+            h, flat = inp.unsqueeze(1), inp
+        else:
+            h = torch.stack(states, dim=1)
+            flat = h.reshape(h.shape[0], -1)
+        up, down = self.out(flat).split(self.message, dim=1)
         return h, up, down
 
 
@@ -109,6 +113,10 @@ class TreePlan:
     levels: list[tuple[int, int, torch.Tensor, torch.Tensor, torch.Tensor]] | None = None
     """Per height: (start, end, rows (G, P) padded with end-start, modules (G,), unpad (n_l,)) --
     the level's groups stacked for one batched-matmul call over all its kinds."""
+    slot_info: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
+    """Per slot (N, M): live, module, height, parent slot -- reused where trees did not change."""
+    trees: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+    """The (kinds, children, mask) arrays this plan was made for."""
 
     @property
     def pad(self) -> int:
@@ -118,8 +126,19 @@ class TreePlan:
 def node_heights(children: np.ndarray, valid: np.ndarray) -> np.ndarray:
     """Height of every node (leaves 0) for a batch of pre-order trees, vectorised over the batch."""
     n, m = valid.shape
-    height = np.zeros((n, m), dtype=np.int64)
     has = children >= 0
+    safe_m = np.where(has, children, m)
+    if (safe_m > np.arange(m)[None, :, None]).all():
+        # pre-order (children after their parent): one sweep from the last slot to the first
+        height = np.zeros((n, m + 1), dtype=np.int64)
+        height[:, m] = -1  # a missing child
+        rows = np.arange(n)
+        for i in range(m - 1, -1, -1):
+            c = safe_m[:, i]
+            h = np.maximum(height[rows, c[:, 0]], height[rows, c[:, 1]]) + 1
+            height[:, i] = np.where(valid[:, i], h, 0)
+        return height[:, :m]
+    height = np.zeros((n, m), dtype=np.int64)
     safe = np.where(has, children, 0).astype(np.int64)
     for _ in range(m):
         ch = np.take_along_axis(height, safe.reshape(n, m * 2), axis=1)
@@ -148,32 +167,39 @@ def make_plan(
     """
     kinds = np.asarray(kinds, dtype=np.int64)
     children = np.asarray(children, dtype=np.int64)
+    mask = np.asarray(mask)
     n_envs, m = kinds.shape
-    valid = (np.asarray(mask) != 0) & (kinds > 0)
-    if not valid[:, 0].all():
-        bad = int(np.flatnonzero(~valid[:, 0])[0])
-        raise UnsupportedOperatorError(f"environment {bad}: observation has an empty formula tree")
-    flat_kinds = kinds.reshape(-1)
-    flat_valid = valid.reshape(-1)
-    live = np.flatnonzero(flat_valid)
-    module = np.full(flat_kinds.shape, -1, dtype=np.int64)
-    lk = flat_kinds[live]
-    known = lk < len(kind_to_module)
-    unsupported = ~known | (kind_to_module[np.where(known, lk, 0)] < 0)
-    if unsupported.any():
-        bad = int(lk[unsupported][0])
-        name = kind_names[bad] if bad < len(kind_names) else f"#{bad}"
-        raise UnsupportedOperatorError(
-            f"the formula uses {name!r}, for which the model has no sub-network (it has: "
-            f"{', '.join(n for n, k in zip(kind_names, kind_to_module) if k >= 0)}); "
-            "rewrite the formula with ! & | X F G U"
+    episode_start = np.asarray(episode_start, dtype=bool)
+    # Trees only change where an episode starts: reuse the previous plan's per-slot analysis for
+    # every other environment (checked, so a caller that changes trees anyway stays correct).
+    reuse = (
+        prev is not None and prev.slot_info is not None and prev.n_envs == n_envs
+        and prev.max_nodes == m
+    )
+    if reuse:
+        keep = ~episode_start
+        pk, pc, pm = prev.trees  # type: ignore[misc]
+        reuse = (
+            np.array_equal(kinds[keep], pk[keep]) and np.array_equal(children[keep], pc[keep])
+            and np.array_equal(mask[keep], pm[keep])
         )
-    module[live] = kind_to_module[lk]
-    arity = (children >= 0).sum(axis=2).reshape(-1)
-    if (arity[live] != module_arity[module[live]]).any():
-        raise UnsupportedOperatorError("a formula tree node has the wrong number of children")
-
-    height = node_heights(children, valid).reshape(-1)
+    if reuse:
+        valid, module, height, parent = (a.copy() for a in prev.slot_info)  # type: ignore[union-attr]
+        redo = np.flatnonzero(episode_start)
+        if redo.size:
+            v, mo, he, pa = _slot_info(
+                kinds[redo], children[redo], mask[redo], redo, kind_to_module, module_arity,
+                kind_names,
+            )
+            valid[redo], module[redo], height[redo], parent[redo] = v, mo, he, pa
+    else:
+        valid, module, height, parent = _slot_info(
+            kinds, children, mask, np.arange(n_envs), kind_to_module, module_arity, kind_names
+        )
+    slot_info = (valid, module, height, parent)
+    live = np.flatnonzero(valid.reshape(-1))
+    module = module.reshape(-1)
+    height = height.reshape(-1)
     n_mod = int(module_arity.shape[0])
     key = height[live] * n_mod + module[live]
     order_idx = np.argsort(key, kind="stable")
@@ -195,14 +221,6 @@ def make_plan(
     ch = children.reshape(-1, 2)[order]
     child_pos = np.where(ch >= 0, slot_pos[base + np.maximum(ch, 0)], -1)
 
-    # parent slot of every slot (-1 for roots and empty slots)
-    parent = np.full((n_envs, m), -1, dtype=np.int64)
-    rows = np.repeat(np.arange(n_envs)[:, None], m, axis=1)
-    cols = np.repeat(np.arange(m)[None, :], n_envs, axis=0)
-    for j in range(2):
-        c = children[:, :, j]
-        ok = (c >= 0) & valid
-        parent[rows[ok], c[ok]] = cols[ok]
     flat_parent = parent.reshape(-1)[order]
 
     if prev is None:
@@ -211,7 +229,7 @@ def make_plan(
         prev_parent = np.zeros(n, dtype=np.int64)
     else:
         prev_pad = prev.pad
-        fresh = np.asarray(episode_start, dtype=bool)[env]
+        fresh = episode_start[env]
         prev_self = np.where(fresh, prev_pad, prev.slot_pos[order])
         has_parent = (flat_parent >= 0) & ~fresh
         prev_parent = np.where(
@@ -239,8 +257,54 @@ def make_plan(
     return TreePlan(
         n_envs=n_envs, max_nodes=m, groups=groups, env=t(env), children=t(child_pos),
         prev_self=t(prev_self), prev_parent=t(prev_parent), root=t(root), slot_pos=slot_pos,
-        levels=levels,
+        levels=levels, slot_info=slot_info,
+        trees=(kinds.copy(), children.copy(), mask.copy()),
     )
+
+
+def _slot_info(
+    kinds: np.ndarray,
+    children: np.ndarray,
+    mask: np.ndarray,
+    env_ids: np.ndarray,
+    kind_to_module: np.ndarray,
+    module_arity: np.ndarray,
+    kind_names: Sequence[str],
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Check the trees of some environments (``env_ids``, for messages) and return per slot
+    (rows, M): live, module (-1 where empty), height and parent slot (-1 for roots/empty)."""
+    n_rows, m = kinds.shape
+    valid = (mask != 0) & (kinds > 0)
+    if not valid[:, 0].all():
+        bad = int(env_ids[np.flatnonzero(~valid[:, 0])[0]])
+        raise UnsupportedOperatorError(f"environment {bad}: observation has an empty formula tree")
+    flat_kinds = kinds.reshape(-1)
+    live = np.flatnonzero(valid.reshape(-1))
+    module = np.full(flat_kinds.shape, -1, dtype=np.int64)
+    lk = flat_kinds[live]
+    known = lk < len(kind_to_module)
+    unsupported = ~known | (kind_to_module[np.where(known, lk, 0)] < 0)
+    if unsupported.any():
+        bad = int(lk[unsupported][0])
+        name = kind_names[bad] if bad < len(kind_names) else f"#{bad}"
+        raise UnsupportedOperatorError(
+            f"the formula uses {name!r}, for which the model has no sub-network (it has: "
+            f"{', '.join(n for n, k in zip(kind_names, kind_to_module) if k >= 0)}); "
+            "rewrite the formula with ! & | X F G U"
+        )
+    module[live] = kind_to_module[lk]
+    arity = (children >= 0).sum(axis=2).reshape(-1)
+    if (arity[live] != module_arity[module[live]]).any():
+        raise UnsupportedOperatorError("a formula tree node has the wrong number of children")
+    height = node_heights(children, valid)
+    parent = np.full((n_rows, m), -1, dtype=np.int64)
+    rows = np.repeat(np.arange(n_rows)[:, None], m, axis=1)
+    cols = np.repeat(np.arange(m)[None, :], n_rows, axis=0)
+    for j in range(2):
+        c = children[:, :, j]
+        ok = (c >= 0) & valid
+        parent[rows[ok], c[ok]] = cols[ok]
+    return valid, module.reshape(n_rows, m), height, parent
 
 
 @dataclass
