@@ -67,13 +67,21 @@ class NodeNet(nn.Module):
         self.out = nn.Linear(hidden * layers, 2 * message)
         self.message = message
 
-    def forward(self, x: torch.Tensor, h_prev: torch.Tensor) -> tuple[torch.Tensor, ...]:
-        """``x`` (B, in), ``h_prev`` (B, layers, hidden) -> (h (B, layers, hidden), up, down)."""
+    def forward(
+        self, x: torch.Tensor, h_prev: torch.Tensor, down: bool = True
+    ) -> tuple[torch.Tensor, ...]:
+        """``x`` (B, in), ``h_prev`` (B, layers, hidden) -> (h (B, layers, hidden), up, down).
+
+        ``down=False`` (for nodes without children, whose down message nobody reads) computes
+        only the up half of the output layer and returns zeros as the down message.
+        """
         states = []
         inp = x
+        # unbind, not one select per layer: its backward stacks instead of zero-filling per layer
+        h_layers = h_prev.unbind(1) if self.layers > 1 else (h_prev.squeeze(1),)
         for layer, cell in enumerate(self.cells):
             if self.recurrent:
-                inp = cell(inp, h_prev[:, layer])
+                inp = cell(inp, h_layers[layer])
             else:
                 inp = torch.tanh(cell(inp))
             states.append(inp)
@@ -82,8 +90,12 @@ class NodeNet(nn.Module):
         else:
             h = torch.stack(states, dim=1)
             flat = h.reshape(h.shape[0], -1)
-        up, down = self.out(flat).split(self.message, dim=1)
-        return h, up, down
+        if not down:
+            s = self.message
+            up = F.linear(flat, self.out.weight[:s], self.out.bias[:s])
+            return h, up, up.new_zeros(up.shape)
+        up, dn = self.out(flat).split(self.message, dim=1)
+        return h, up, dn
 
 
 @dataclass
@@ -517,7 +529,7 @@ class TreeNetwork(nn.Module):
                 if net.arity:
                     c = child_parts[j - first]
                     parts.append(c if net.arity == 2 else c[:, :S])
-                h, up, down = net(torch.cat(parts, 1), h_parts[j])
+                h, up, down = net(torch.cat(parts, 1), h_parts[j], down=net.arity > 0)
                 hs.append(h)
                 ups.append(up)
                 downs.append(down)
