@@ -87,9 +87,9 @@ class NodeNet(nn.Module):
             states.append(inp)
         if len(states) == 1:  # the same numbers as the general case, two ops fewer
             h, flat = inp.unsqueeze(1), inp
-        else:
-            h = torch.stack(states, dim=1)
-            flat = h.reshape(h.shape[0], -1)
+        else:  # (B, layers * hidden) viewed as (B, layers, hidden): one copy, not two
+            flat = torch.cat(states, 1)
+            h = flat.view(flat.shape[0], self.layers, self.hidden)
         if not down:
             s = self.message
             up = F.linear(flat, self.out.weight[:s], self.out.bias[:s])
