@@ -125,6 +125,9 @@ class TreePlan:
     levels: list[tuple[int, int, torch.Tensor, torch.Tensor, torch.Tensor]] | None = None
     """Per height: (start, end, rows (G, P) padded with end-start, modules (G,), unpad (n_l,)) --
     the level's groups stacked for one batched-matmul call over all its kinds."""
+    level_children: list[tuple[torch.Tensor, list[int]]] | None = None
+    """Per height: sorted positions of the children of its nodes (each node's own children in
+    order, groups in order; leaves have none) and the number of them per group."""
     slot_info: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
     """Per slot (N, M): live, module, height, parent slot -- reused where trees did not change."""
     trees: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
@@ -253,6 +256,7 @@ def make_plan(
         return torch.from_numpy(np.ascontiguousarray(a, dtype=np.int64))
 
     levels = []
+    level_children = []
     heights = np.array([g[3] for g in groups])
     for h in np.unique(heights):
         members = [groups[i] for i in np.flatnonzero(heights == h)]
@@ -265,11 +269,17 @@ def make_plan(
             unpad[s - ls : e - ls] = g * width + np.arange(e - s)
         mods = np.array([mod for _, _, mod, _ in members], dtype=np.int64)
         levels.append((int(ls), int(le), t(rows), t(mods), t(unpad)))
+        # the children of the level's nodes, group by group, only as many as each node has
+        arities = [int(module_arity[mod]) for _, _, mod, _ in members]
+        idx = [child_pos[s:e, :a].reshape(-1) for (s, e, _, _), a in zip(members, arities)]
+        level_children.append(
+            (t(np.concatenate(idx)), [(e - s) * a for (s, e, _, _), a in zip(members, arities)])
+        )
 
     return TreePlan(
         n_envs=n_envs, max_nodes=m, groups=groups, env=t(env), children=t(child_pos),
         prev_self=t(prev_self), prev_parent=t(prev_parent), root=t(root), slot_pos=slot_pos,
-        levels=levels, slot_info=slot_info,
+        levels=levels, level_children=level_children, slot_info=slot_info,
         trees=(kinds.copy(), children.copy(), mask.copy()),
     )
 
@@ -512,23 +522,23 @@ class TreeNetwork(nn.Module):
         ups: list[torch.Tensor] = []
         downs: list[torch.Tensor] = []
         g = 0
-        for ls, le, *_ in plan.levels:
+        assert plan.level_children is not None
+        for li, (_, le, *_) in enumerate(plan.levels):
             first = g
             while g < len(plan.groups) and plan.groups[g][0] < le:
                 g += 1
             child_parts: tuple[torch.Tensor, ...] = ()
-            if ups:  # operators: gather all of this level's child messages at once
-                up_all = torch.cat([*ups, features.new_zeros(1, S)], 0)
-                ch = plan.children[ls:le]
-                ch = torch.where(ch < 0, torch.full_like(ch, up_all.shape[0] - 1), ch)
-                child = up_all.index_select(0, ch.reshape(-1)).reshape(le - ls, 2 * S)
-                child_parts = child.split(sizes[first:g])
+            if ups:  # operators: gather all of this level's child messages at once, exactly the
+                # children there are (no padding), group after group
+                idx, counts = plan.level_children[li]
+                up_all = torch.cat(ups, 0) if len(ups) > 1 else ups[0]
+                child_parts = up_all.index_select(0, idx).split(counts)
             for j in range(first, g):
                 net = self._net_list[plan.groups[j][2]]
                 parts = [x_parts[j], d_parts[j]]
                 if net.arity:
                     c = child_parts[j - first]
-                    parts.append(c if net.arity == 2 else c[:, :S])
+                    parts.append(c.view(c.shape[0] // net.arity, net.arity * S))
                 h, up, down = net(torch.cat(parts, 1), h_parts[j], down=net.arity > 0)
                 hs.append(h)
                 ups.append(up)
