@@ -14,10 +14,7 @@ Batching (DESIGN.md section 6): a :class:`TreePlan` sorts the live nodes of all 
 (height, kind). Nodes of one height only depend on lower heights, and nodes of one kind share
 weights, so each (height, kind) group is ONE sub-network call on gathered inputs; outputs stay in
 that sorted order, which is where the next group (or the next step) gathers them from. There is no
-Python loop over environments or nodes, only over the (few dozen) groups. For GRU nodes, the gate
-terms that are known at step start (from the previous state, the features and the parent's down
-message) are computed per kind for all heights at once, before the level loop
-(:meth:`TreeNetwork.forward_split`); only the children's part stays per group.
+Python loop over environments or nodes, only over the (few dozen) groups.
 
 :class:`ReferenceTree` evaluates the same modules one node of one formula at a time, in the most
 direct way; the tests check that both give the same outputs and gradients, and the benchmark
@@ -135,29 +132,10 @@ class TreePlan:
     """Per slot (N, M): live, module, height, parent slot -- reused where trees did not change."""
     trees: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
     """The (kinds, children, mask) arrays this plan was made for."""
-    by_kind: KindOrder | None = None
-    """The live nodes re-sorted by (kind, height), for per-kind work over all heights at once."""
 
     @property
     def pad(self) -> int:
         return int(self.env.shape[0])
-
-
-@dataclass
-class KindOrder:
-    """The live nodes sorted by (module, height) instead of (height, module): every kind's nodes
-    are one block, and inside it each of that kind's groups is one contiguous piece."""
-
-    blocks: list[tuple[int, list[int]]]
-    """Per kind present: (module, sizes of its groups in height order)."""
-    sizes: list[int]
-    """Number of nodes of each block."""
-    piece: list[tuple[int, int]]
-    """Per group (in the plan's order): (block, piece within the block)."""
-    env: torch.Tensor
-    prev_self: torch.Tensor
-    prev_parent: torch.Tensor
-    """The plan's ``env``/``prev_self``/``prev_parent`` in this order."""
 
 
 def node_heights(children: np.ndarray, valid: np.ndarray) -> np.ndarray:
@@ -298,28 +276,11 @@ def make_plan(
             (t(np.concatenate(idx)), [(e - s) * a for (s, e, _, _), a in zip(members, arities)])
         )
 
-    by_mod: dict[int, list[int]] = {}
-    for j, (_, _, mod, _) in enumerate(groups):
-        by_mod.setdefault(mod, []).append(j)
-    blocks, sizes, piece, ranges = [], [], [(0, 0)] * len(groups), []
-    for b, mod in enumerate(sorted(by_mod)):
-        js = by_mod[mod]
-        blocks.append((mod, [groups[j][1] - groups[j][0] for j in js]))
-        sizes.append(sum(blocks[-1][1]))
-        for p, j in enumerate(js):
-            piece[j] = (b, p)
-            ranges.append(np.arange(groups[j][0], groups[j][1]))
-    perm = np.concatenate(ranges) if ranges else np.zeros(0, dtype=np.int64)
-    by_kind = KindOrder(
-        blocks=blocks, sizes=sizes, piece=piece, env=t(env[perm]), prev_self=t(prev_self[perm]),
-        prev_parent=t(prev_parent[perm]),
-    )
-
     return TreePlan(
         n_envs=n_envs, max_nodes=m, groups=groups, env=t(env), children=t(child_pos),
         prev_self=t(prev_self), prev_parent=t(prev_parent), root=t(root), slot_pos=slot_pos,
         levels=levels, level_children=level_children, slot_info=slot_info,
-        trees=(kinds.copy(), children.copy(), mask.copy()), by_kind=by_kind,
+        trees=(kinds.copy(), children.copy(), mask.copy()),
     )
 
 
@@ -398,8 +359,6 @@ class TreeNetwork(nn.Module):
         super().__init__()
         self.vocabulary = dict(vocabulary)
         self.fused = False
-        self.split_gates = True
-        """Per kind, precompute the GRU gate terms known at step start (see forward_split)."""
         self._features = features
         self.hidden = hidden
         self.layers = layers
@@ -445,11 +404,6 @@ class TreeNetwork(nn.Module):
         """One time step: ``features`` (N, F) -> root states (N, hidden) and the new state."""
         if self.fused:
             return self.forward_levels(features, plan, prev)
-        if (
-            self.split_gates and self.recurrent and prev is not None
-            and plan.by_kind is not None
-        ):
-            return self.forward_split(features, plan, prev)
         return self.forward_groups(features, plan, prev)
 
     def stacked_weights(self) -> dict[str, list[torch.Tensor]]:
@@ -590,121 +544,6 @@ class TreeNetwork(nn.Module):
                 ups.append(up)
                 downs.append(down)
         hidden = torch.cat([*hs, features.new_zeros(1, self.layers, self.hidden)], 0)
-        down_all = torch.cat([*downs, features.new_zeros(1, S)], 0)
-        root = hidden.index_select(0, plan.root)[:, -1]
-        return root, TreeState(hidden, down_all, plan)
-
-
-    def forward_split(
-        self, features: torch.Tensor, plan: TreePlan, prev: TreeState
-    ) -> tuple[torch.Tensor, TreeState]:
-        """:meth:`forward_groups` for GRU nodes with a previous state, with the GRU split open.
-
-        What a node's GRU reads from its previous state (``W_hh h + b_hh``, every layer) and from
-        the inputs known at step start (``W_ih[:, features + down] [x, d] + b_ih``, first layer)
-        does not depend on the children's messages of this step: it is computed per KIND, for all
-        heights at once (nodes re-sorted by kind, :class:`KindOrder`), one matmul each. Inside
-        the level loop only the children's part ``W_ih[:, up] up`` (first layer), the upper
-        layers' input part and the gate math remain per (height, kind) group. The weights are
-        the ``nn.GRUCell`` parameters, sliced: the same model, the same numbers up to rounding.
-        """
-        assert plan.levels is not None and plan.level_children is not None
-        ko = plan.by_kind
-        assert ko is not None
-        S, H, L = self.message, self.hidden, self.layers
-        H2 = 2 * H
-        xs = self._features + S
-        x = torch.cat(
-            [features.index_select(0, ko.env), prev.down.index_select(0, ko.prev_parent)], 1
-        )
-        x_blocks = x.split(ko.sizes)
-        h_blocks = prev.hidden.index_select(0, ko.prev_self).split(ko.sizes)
-        # per block, per layer: the pieces (one per group) of rz, input n, hidden n, h_prev
-        pre: list[list[tuple[tuple[torch.Tensor, ...], ...]]] = []
-        up_w: list[tuple[torch.Tensor, torch.Tensor] | None] = []
-        upper_w: list[list[tuple[torch.Tensor, ...]]] = []
-        for b, (mod, gsizes) in enumerate(ko.blocks):
-            net = self._net_list[mod]
-            hk = h_blocks[b]
-            h_layers = hk.unbind(1) if L > 1 else (hk.squeeze(1),)
-            layers = []
-            upper: list[tuple[torch.Tensor, ...]] = [()]
-            for layer, cell in enumerate(net.cells):
-                h_l = h_layers[layer]
-                gh_rz, gh_n = F.linear(h_l, cell.weight_hh, cell.bias_hh).split([H2, H], 1)
-                if layer == 0:
-                    gi_rz, gi_n = F.linear(
-                        x_blocks[b], cell.weight_ih[:, :xs], cell.bias_ih
-                    ).split([H2, H], 1)
-                    parts: tuple[torch.Tensor, ...] = (gi_rz + gh_rz, gi_n, gh_n, h_l)
-                else:  # the input part is per group, from the lower layer's new output
-                    w_ih, b_ih = cell.weight_ih, cell.bias_ih
-                    parts = (gh_rz + b_ih[:H2], gh_n, h_l)
-                    upper.append((w_ih[:H2].t(), w_ih[H2:], b_ih[H2:]))
-                if len(gsizes) > 1:
-                    layers.append(tuple(zip(*(p.split(gsizes) for p in parts))))
-                else:
-                    layers.append((parts,))
-            pre.append(layers)
-            upper_w.append(upper)
-            if net.arity:
-                w_up = net.cells[0].weight_ih[:, xs:]
-                up_w.append((w_up[:H2].t(), w_up[H2:].t()))
-            else:
-                up_w.append(None)
-
-        hs: list[torch.Tensor] = []
-        ups: list[torch.Tensor] = []
-        downs: list[torch.Tensor] = []
-        g = 0
-        for li, (_, le, *_) in enumerate(plan.levels):
-            first = g
-            while g < len(plan.groups) and plan.groups[g][0] < le:
-                g += 1
-            child_parts: tuple[torch.Tensor, ...] = ()
-            if ups:
-                idx, counts = plan.level_children[li]
-                up_all = torch.cat(ups, 0) if len(ups) > 1 else ups[0]
-                child_parts = up_all.index_select(0, idx).split(counts)
-            for j in range(first, g):
-                b, p = ko.piece[j]
-                net = self._net_list[plan.groups[j][2]]
-                states = []
-                inp: torch.Tensor | None = None
-                for layer in range(L):
-                    if layer == 0:
-                        rz_in, i_n, h_n, h_l = pre[b][0][p]
-                        w = up_w[b]
-                        if w is not None:
-                            c = child_parts[j - first]
-                            c = c.view(c.shape[0] // net.arity, net.arity * S)
-                            rz_in = torch.addmm(rz_in, c, w[0])
-                            i_n = torch.addmm(i_n, c, w[1])
-                    else:
-                        assert inp is not None
-                        gh_rz, h_n, h_l = pre[b][layer][p]
-                        w_rz_t, w_n, b_n = upper_w[b][layer]
-                        rz_in = torch.addmm(gh_rz, inp, w_rz_t)
-                        i_n = F.linear(inp, w_n, b_n)
-                    r, z = torch.sigmoid(rz_in).chunk(2, 1)
-                    cand = torch.tanh(torch.addcmul(i_n, r, h_n))
-                    inp = torch.lerp(cand, h_l, z)
-                    states.append(inp)
-                assert inp is not None
-                if len(states) == 1:
-                    h, flat = inp.unsqueeze(1), inp
-                else:
-                    flat = torch.cat(states, 1)
-                    h = flat.view(flat.shape[0], L, H)
-                if net.arity:
-                    up, down = net.out(flat).split(S, dim=1)
-                else:
-                    up = F.linear(flat, net.out.weight[:S], net.out.bias[:S])
-                    down = up.new_zeros(up.shape)
-                hs.append(h)
-                ups.append(up)
-                downs.append(down)
-        hidden = torch.cat([*hs, features.new_zeros(1, L, H)], 0)
         down_all = torch.cat([*downs, features.new_zeros(1, S)], 0)
         root = hidden.index_select(0, plan.root)[:, -1]
         return root, TreeState(hidden, down_all, plan)
