@@ -39,6 +39,7 @@ from .bitparallel import batch_constant_accepted
 from .corpus import FormulaRecord, write_corpus
 from .domains import Domain, get_domain
 from .errors import LtlDatagenError
+from .formula import Formula
 from .hardness import HardnessConfig, Verdict, judge
 from .mutation import DiversityConfig, find_partner
 from .trees import sample_trees, tree_counts
@@ -163,6 +164,23 @@ def run_task(
     timing["constant_filter_s"] += t2 - t1
     stats["candidates"] = len(batch)
     stats["constant_rejected"] = int((~survive).sum())
+
+    def unsolvable(f: Formula) -> bool:
+        """The Craft check (if any) rejects ``f``; counted and timed in the task's stats."""
+        if solvable is None:
+            return False
+        start = time.perf_counter()
+        ok = solvable(
+            f,
+            horizon=hard.horizon,
+            n_maps=config.craft_maps,
+            seed=_stable_seed(config.seed, str(f)),
+        )
+        timing["solvability_s"] += time.perf_counter() - start
+        if not ok:
+            stats["rejected: unsolvable on sampled maps"] += 1
+        return not ok
+
     lo, hi = split.size_range
     seen: set[str] = set()
     items: list[dict] = []
@@ -186,18 +204,8 @@ def run_task(
         if not verdict.accepted:
             stats[f"rejected: {verdict.reason}"] += 1
             continue
-        if solvable is not None:
-            tsolve = time.perf_counter()
-            ok = solvable(
-                f,
-                horizon=hard.horizon,
-                n_maps=config.craft_maps,
-                seed=_stable_seed(config.seed, canon),
-            )
-            timing["solvability_s"] += time.perf_counter() - tsolve
-            if not ok:
-                stats["rejected: unsolvable on sampled maps"] += 1
-                continue
+        if unsolvable(f):
+            continue
         stats["hard"] += 1
         if not split.pairs:
             items.append(_row(verdict))
@@ -207,17 +215,7 @@ def run_task(
         partner = find_partner(
             verdict, split.size_range, domain, hard, config.diversity, rng, seen, sub
         )
-        while (
-            partner is not None
-            and solvable is not None
-            and not solvable(
-                partner.formula,
-                horizon=hard.horizon,
-                n_maps=config.craft_maps,
-                seed=_stable_seed(config.seed, str(partner.formula)),
-            )
-        ):
-            stats["rejected: unsolvable on sampled maps"] += 1
+        while partner is not None and unsolvable(partner.formula):
             seen.add(str(partner.formula))
             partner = find_partner(
                 verdict, split.size_range, domain, hard, config.diversity, rng, seen, sub
