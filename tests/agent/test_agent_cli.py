@@ -47,3 +47,18 @@ def test_errors_are_one_line_messages(symbol_corpus, tmp_path):
     r = CliRunner().invoke(main, ["train", str(symbol_corpus), "--out", str(tmp_path / "x"),
                                   "--set", "entropy_coef"])
     assert r.exit_code == 2
+
+
+def test_bad_config_values_are_refused_before_training(symbol_corpus, tmp_path):
+    out = tmp_path / "x"
+    for setting, message in [("threads=-1", "threads must be >= 0"),
+                             ("hidden=0", "hidden must be positive"),
+                             ("hidden=abc", "hidden takes an integer"),
+                             ("gamma=x", "gamma takes a number"),
+                             ("num_envs=64", "use --num-envs for num_envs"),
+                             ("extra=1", "cannot be set from the command line")]:
+        r = CliRunner().invoke(main, ["train", str(symbol_corpus), "--out", str(out),
+                                      "--set", setting])
+        assert r.exit_code != 0 and message in r.output, r.output
+        assert "Traceback" not in r.output
+    assert not out.exists()

@@ -34,6 +34,14 @@ def _run(fn, *args, **kwargs):
         raise click.ClickException(str(exc)) from None
 
 
+#: Config fields that ``train`` has its own option for (``--set`` refuses them: one way each).
+OWN_OPTIONS = {
+    "model": "--model", "seed": "--seed", "num_envs": "--num-envs",
+    "total_env_steps": "--total-env-steps", "lr": "--lr", "curriculum": "--no-curriculum",
+    "eval_interval": "--eval-interval",
+}
+
+
 def _parse_set(values: tuple[str, ...]) -> dict:
     fields = {f.name: f for f in dataclasses.fields(A2CConfig)}
     out = {}
@@ -42,15 +50,31 @@ def _parse_set(values: tuple[str, ...]) -> dict:
         key = key.strip().replace("-", "_")
         if key not in fields or not _:
             raise click.BadParameter(
-                f"{item!r}: expected KEY=VALUE with KEY one of {sorted(fields)}"
+                f"{item!r}: expected KEY=VALUE with KEY one of {sorted(fields)}", param_hint="--set"
+            )
+        if key in OWN_OPTIONS:
+            raise click.BadParameter(
+                f"{item!r}: use {OWN_OPTIONS[key]} for {key}", param_hint="--set"
             )
         default = getattr(A2CConfig(), key)
-        if isinstance(default, bool):
-            out[key] = raw.lower() in ("1", "true", "yes", "on")
-        elif isinstance(default, (int, float)):
-            out[key] = type(default)(float(raw)) if isinstance(default, int) else float(raw)
-        else:
-            out[key] = raw
+        try:
+            if isinstance(default, bool):
+                out[key] = raw.lower() in ("1", "true", "yes", "on")
+            elif isinstance(default, int):
+                value = float(raw)
+                if not value.is_integer():
+                    raise ValueError
+                out[key] = int(value)
+            elif isinstance(default, float):
+                out[key] = float(raw)
+            elif isinstance(default, str):
+                out[key] = raw
+            else:
+                raise click.BadParameter(f"{key} cannot be set from the command line",
+                                         param_hint="--set")
+        except ValueError:
+            kind = "an integer" if isinstance(default, int) else "a number"
+            raise click.BadParameter(f"{item!r}: {key} takes {kind}", param_hint="--set") from None
     return out
 
 
@@ -118,7 +142,6 @@ def train(corpus, model, out, resume, seed, num_envs, total_env_steps, lr, no_cu
               help="Where to write the results (default: RUN/eval.json).")
 def eval_cmd(run, corpus, seeds, splits, num_envs, max_formulas, json_out) -> None:
     """Success rate (95% Wilson CI) per split of the deterministic policy of RUN on CORPUS."""
-    import torch
 
     from ltl_datagen.corpus import read_corpus
 
@@ -126,8 +149,7 @@ def eval_cmd(run, corpus, seeds, splits, num_envs, max_formulas, json_out) -> No
     from .evaluate import evaluate
 
     ckpt = _run(load_checkpoint, run)
-    torch.set_num_threads(ckpt.config.threads)
-    torch.set_flush_denormal(True)
+    ckpt.config.configure_torch()
     agent = _run(ckpt.agent)
     data = _run(read_corpus, corpus)
     seed_list = tuple(int(s) for s in seeds.split(",") if s.strip())

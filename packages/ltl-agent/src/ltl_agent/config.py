@@ -75,9 +75,10 @@ class A2CConfig:
     eval_max_formulas: int = 512
     """Formulas per test split in the periodic evaluation during training (0 = all)."""
     checkpoint_interval: int = 100
-    threads: int = 1
-    """torch intra-op threads. 1 is fastest here: the tree runs many small ops, and a second
-    thread's barrier per op costs more than it saves (and collapses when cores are shared)."""
+    threads: int = 0
+    """torch intra-op threads; 0 = torch's default (one per core). Measured here (2 cores): two
+    threads are as fast as one at 256 envs and up to 1.3x faster from 1,024 envs on; use 1 per
+    run when several runs share the cores."""
     selection: str = "uniform"
     extra: dict[str, Any] = field(default_factory=dict)
     """Free-form notes saved with the run (e.g. the corpus path)."""
@@ -86,9 +87,11 @@ class A2CConfig:
         """Raise :class:`ConfigError` for values that cannot work; return self."""
         if self.model not in MODELS:
             raise ConfigError(f"unknown model {self.model!r}; choose one of {', '.join(MODELS)}")
-        for name in ("hidden", "message", "embedding", "num_envs", "rollout_steps", "threads"):
+        for name in ("hidden", "message", "embedding", "num_envs", "rollout_steps"):
             if getattr(self, name) <= 0:
                 raise ConfigError(f"{name} must be positive, got {getattr(self, name)}")
+        if self.threads < 0:
+            raise ConfigError(f"threads must be >= 0 (0 = one per core), got {self.threads}")
         if self.layers < 0:
             raise ConfigError(f"layers must be >= 0 (0 = domain default), got {self.layers}")
         if not 0.0 <= self.gamma <= 1.0 or not 0.0 <= self.gae_lambda <= 1.0:
@@ -103,6 +106,14 @@ class A2CConfig:
         """A copy with domain-dependent defaults filled in (layers)."""
         layers = self.layers or (2 if domain == "craft" else 1)
         return dataclasses.replace(self, layers=layers)
+
+    def configure_torch(self) -> None:
+        """Apply the process-wide torch settings a run uses (training and evaluation alike)."""
+        import torch
+
+        if self.threads:
+            torch.set_num_threads(self.threads)
+        torch.set_flush_denormal(True)  # saturated gates make denormals, which are ~100x slower
 
     @property
     def updates(self) -> int:

@@ -128,8 +128,7 @@ def train(
     elif config is None:
         config = A2CConfig()
     config.validate()
-    torch.set_num_threads(config.threads)
-    torch.set_flush_denormal(True)  # saturated gates make denormals, which are ~100x slower
+    config.configure_torch()
     corpus = read_corpus(corpus_path)
     check_corpus(corpus, ckpt.spec.domain if ckpt is not None else None)
     env = make_env(corpus, "train", config.num_envs, seed=config.seed, selection=config.selection)
