@@ -129,7 +129,7 @@ def main() -> None:
     ap.add_argument("--symbol", type=Path)
     ap.add_argument("--craft", type=Path)
     ap.add_argument("--num-envs", default="256,1024,2048,4096", help="comma-separated sizes")
-    ap.add_argument("--updates", type=int, default=5)
+    ap.add_argument("--updates", type=int, default=8)
     ap.add_argument("--reference-envs", type=int, default=16)
     ap.add_argument("--threads", default="1,2", help="comma-separated torch thread counts")
     ap.add_argument("--domains", default="symbol,craft")

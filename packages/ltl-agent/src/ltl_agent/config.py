@@ -76,9 +76,10 @@ class A2CConfig:
     """Formulas per test split in the periodic evaluation during training (0 = all)."""
     checkpoint_interval: int = 100
     threads: int = 0
-    """torch intra-op threads; 0 = torch's default (one per core). Measured here (2 cores): two
-    threads are as fast as one at 256 envs and up to 1.3x faster from 1,024 envs on; use 1 per
-    run when several runs share the cores."""
+    """torch intra-op threads; 0 = automatic: one below 1,024 envs, else torch's default (one per
+    core). Measured on 2 cores (benchmarks/bench_agent.py): at 256 envs a second thread is 0-14%
+    slower (the tree runs many small ops), from 1,024 envs on up to 1.4x faster. Use 1 per run
+    when several runs share the cores: oversubscribed, they slow down several-fold."""
     selection: str = "uniform"
     extra: dict[str, Any] = field(default_factory=dict)
     """Free-form notes saved with the run (e.g. the corpus path)."""
@@ -113,6 +114,8 @@ class A2CConfig:
 
         if self.threads:
             torch.set_num_threads(self.threads)
+        elif self.num_envs < 1024:
+            torch.set_num_threads(1)
         torch.set_flush_denormal(True)  # saturated gates make denormals, which are ~100x slower
 
     @property
