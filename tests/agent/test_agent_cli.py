@@ -29,6 +29,9 @@ def test_train_eval_plot_round_trip(symbol_corpus, tmp_path):
     r = CliRunner().invoke(main, ["plot", str(run), str(run), "--out", str(out)])
     assert r.exit_code == 0, r.output
     assert out.read_bytes()[:4] == b"\x89PNG"
+    for seeds in ("a,b", ","):
+        r = CliRunner().invoke(main, ["eval", str(run), str(symbol_corpus), "--seeds", seeds])
+        assert r.exit_code == 2 and "--seeds" in r.output and "Traceback" not in r.output
 
 
 def test_resume_of_a_finished_run_says_so(symbol_corpus, tmp_path):
@@ -56,9 +59,17 @@ def test_bad_config_values_are_refused_before_training(symbol_corpus, tmp_path):
                              ("hidden=abc", "hidden takes an integer"),
                              ("gamma=x", "gamma takes a number"),
                              ("num_envs=64", "use --num-envs for num_envs"),
-                             ("extra=1", "cannot be set from the command line")]:
+                             ("extra=1", "cannot be set from the command line"),
+                             ("lr_decay=2", "lr_decay must lie in [0, 1]"),
+                             ("max_grad_norm=0", "max_grad_norm must be positive")]:
         r = CliRunner().invoke(main, ["train", str(symbol_corpus), "--out", str(out),
                                       "--set", setting])
         assert r.exit_code != 0 and message in r.output, r.output
         assert "Traceback" not in r.output
     assert not out.exists()
+
+    r = CliRunner().invoke(main, ["train", str(symbol_corpus), "--out", str(out),
+                                  "--total-env-steps", "-5"])
+    assert r.exit_code != 0 and "total_env_steps must be positive" in r.output
+    assert not out.exists()
+

@@ -9,7 +9,6 @@ crash mid-write leaves the previous checkpoint intact.
 from __future__ import annotations
 
 import json
-import os
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -17,6 +16,8 @@ from typing import Any
 import torch
 from safetensors import safe_open
 from safetensors.torch import save_file
+
+from ltl_datagen.files import atomic_write
 
 from .config import A2CConfig
 from .errors import CheckpointError
@@ -81,10 +82,7 @@ def save_checkpoint(
         "spec": json.dumps(agent.spec.to_dict()),
         "counters": json.dumps(meta_counters),
     }
-    path = run / CHECKPOINT
-    tmp = run / f".{CHECKPOINT}.tmp-{os.getpid()}"
-    save_file(tensors, str(tmp), metadata=meta)
-    os.replace(tmp, path)
+    path = atomic_write(run / CHECKPOINT, lambda tmp: save_file(tensors, str(tmp), metadata=meta))
     agent.config.save(run / "config.json")
     return path
 

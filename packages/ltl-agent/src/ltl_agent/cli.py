@@ -144,6 +144,7 @@ def eval_cmd(run, corpus, seeds, splits, num_envs, max_formulas, json_out) -> No
     """Success rate (95% Wilson CI) per split of the deterministic policy of RUN on CORPUS."""
 
     from ltl_datagen.corpus import read_corpus
+    from ltl_datagen.files import atomic_write_text
 
     from .checkpoint import load_checkpoint
     from .evaluate import evaluate
@@ -152,7 +153,13 @@ def eval_cmd(run, corpus, seeds, splits, num_envs, max_formulas, json_out) -> No
     ckpt.config.configure_torch()
     agent = _run(ckpt.agent)
     data = _run(read_corpus, corpus)
-    seed_list = tuple(int(s) for s in seeds.split(",") if s.strip())
+    try:
+        seed_list = tuple(int(s) for s in seeds.split(",") if s.strip())
+    except ValueError:
+        raise click.BadParameter(f"{seeds!r}: expected comma-separated integers",
+                                 param_hint="--seeds") from None
+    if not seed_list:
+        raise click.BadParameter("give at least one seed", param_hint="--seeds")
     results = _run(evaluate, agent, data, list(splits) or None, seed_list, num_envs, max_formulas)
     click.echo(f"{'split':<12} {'seed':>4} {'n':>6} {'success':>8} {'95% CI':>17} "
                f"{'steps':>6} {'gap':>6}")
@@ -164,7 +171,7 @@ def eval_cmd(run, corpus, seeds, splits, num_envs, max_formulas, json_out) -> No
     payload = {"run": str(run), "corpus": str(corpus), "model": ckpt.config.model,
                "update": ckpt.counters.get("update"), "env_steps": ckpt.counters.get("env_steps"),
                "results": [r.to_dict() for r in results]}
-    path.write_text(json.dumps(payload, indent=2) + "\n")
+    atomic_write_text(path, json.dumps(payload, indent=2) + "\n")
     click.echo(f"wrote {path}")
 
 

@@ -13,6 +13,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from ltl_datagen.files import atomic_write_text
+
 from .errors import ConfigError
 
 #: The four agents of the paper's results table; the CLI's ``--model`` choices.
@@ -88,11 +90,20 @@ class A2CConfig:
         """Raise :class:`ConfigError` for values that cannot work; return self."""
         if self.model not in MODELS:
             raise ConfigError(f"unknown model {self.model!r}; choose one of {', '.join(MODELS)}")
-        for name in ("hidden", "message", "embedding", "num_envs", "rollout_steps"):
+        for name in (
+            "hidden", "message", "embedding", "craft_features", "num_envs", "rollout_steps",
+            "total_env_steps", "lr", "rmsprop_eps", "curriculum_step", "curriculum_window",
+            "curriculum_patience", "log_interval", "checkpoint_interval", "max_grad_norm",
+        ):
             if getattr(self, name) <= 0:
                 raise ConfigError(f"{name} must be positive, got {getattr(self, name)}")
-        if self.threads < 0:
-            raise ConfigError(f"threads must be >= 0 (0 = one per core), got {self.threads}")
+        for name in ("threads", "eval_interval", "eval_max_formulas", "curriculum_start",
+                     "entropy_coef", "value_coef"):
+            if getattr(self, name) < 0:
+                raise ConfigError(f"{name} must be >= 0, got {getattr(self, name)}")
+        for name in ("lr_decay_at", "lr_decay", "rmsprop_alpha", "curriculum_threshold"):
+            if not 0.0 <= getattr(self, name) <= 1.0:
+                raise ConfigError(f"{name} must lie in [0, 1], got {getattr(self, name)}")
         if self.layers < 0:
             raise ConfigError(f"layers must be >= 0 (0 = domain default), got {self.layers}")
         if not 0.0 <= self.gamma <= 1.0 or not 0.0 <= self.gae_lambda <= 1.0:
@@ -137,7 +148,7 @@ class A2CConfig:
         return cls(**data).validate()
 
     def save(self, path: Path) -> None:
-        path.write_text(json.dumps(self.to_dict(), indent=2) + "\n")
+        atomic_write_text(path, json.dumps(self.to_dict(), indent=2) + "\n")
 
     @classmethod
     def load(cls, path: Path) -> A2CConfig:

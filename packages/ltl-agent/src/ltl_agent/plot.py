@@ -5,6 +5,8 @@ from __future__ import annotations
 from collections import defaultdict
 from pathlib import Path
 
+from ltl_datagen.files import atomic_write
+
 from .errors import CheckpointError
 from .metrics import read_csv
 
@@ -49,7 +51,6 @@ def plot_runs(
     if title:
         fig.suptitle(title)
     fig.tight_layout()
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=120)
+    atomic_write(out, lambda tmp: fig.savefig(tmp, dpi=120))
     plt.close(fig)
     return out

@@ -33,8 +33,6 @@ File metadata key ``ltl_datagen`` holds JSON: ``schema_version``, ``domain``, ``
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -47,6 +45,7 @@ import pyarrow.parquet as pq
 from .automaton import DFA
 from .domains import Domain, get_domain
 from .errors import CorpusError, LtlDatagenError
+from .files import atomic_write
 from .formula import ARITY, Formula
 
 SCHEMA_VERSION = 1
@@ -163,15 +162,7 @@ def write_corpus(
 
 
 def atomic_write_parquet(table: pa.Table, path: Path) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    try:
-        pq.write_table(table, tmp, compression="zstd")
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    atomic_write(path, lambda tmp: pq.write_table(table, tmp, compression="zstd"))
 
 
 class Corpus:

@@ -21,9 +21,7 @@ import hashlib
 import importlib.metadata
 import itertools
 import json
-import os
 import shutil
-import tempfile
 import time
 import warnings
 import zlib
@@ -39,6 +37,7 @@ from .bitparallel import batch_constant_accepted
 from .corpus import FormulaRecord, write_corpus
 from .domains import Domain, get_domain
 from .errors import LtlDatagenError
+from .files import atomic_write_text
 from .formula import Formula
 from .hardness import HardnessConfig, Verdict, judge
 from .mutation import DiversityConfig, find_partner
@@ -269,7 +268,7 @@ class ShardStore:
                 )
         else:
             root.mkdir(parents=True)
-            _atomic_text(
+            atomic_write_text(
                 manifest,
                 json.dumps(
                     {"fingerprint": config.fingerprint(), "config": config.to_dict()}, indent=1
@@ -289,18 +288,7 @@ class ShardStore:
             return None  # a torn write cannot happen (atomic), but recompute rather than fail
 
     def save(self, split: str, result: dict) -> None:
-        _atomic_text(self.path(split, result["task"]), json.dumps(result))
-
-
-def _atomic_text(path: Path, text: str) -> None:
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+        atomic_write_text(self.path(split, result["task"]), json.dumps(result))
 
 
 def _return_shard(result: dict) -> dict:

@@ -34,6 +34,7 @@ def show(corpus: str, formula_id: int, split: str | None, policy: str, out: str,
     """Render one Craft episode of formula ID."""
     from ltl_datagen.corpus import read_corpus
     from ltl_datagen.errors import LtlDatagenError
+    from ltl_datagen.files import atomic_write
 
     from .craft.env import CraftVectorEnv
 
@@ -61,9 +62,9 @@ def show(corpus: str, formula_id: int, split: str | None, policy: str, out: str,
             break
     target = Path(out)
     if target.suffix.lower() == ".gif":
-        target.parent.mkdir(parents=True, exist_ok=True)
         images = [Image.fromarray(f) for f in frames]
-        images[0].save(target, save_all=True, append_images=images[1:], duration=500, loop=0)
+        atomic_write(target, lambda tmp: images[0].save(
+            tmp, save_all=True, append_images=images[1:], duration=500, loop=0))
     else:
         target.mkdir(parents=True, exist_ok=True)
         for i, f in enumerate(frames):
