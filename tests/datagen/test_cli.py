@@ -88,6 +88,9 @@ def test_make_does_not_overwrite_and_rejects_bad_options(tmp_path, small_corpus)
     assert not (tmp_path / "x.parquet").exists()
     r = run("make", "--train-sizes", "ten", "-o", str(tmp_path / "x.parquet"))
     assert r.exit_code == 2 and "size range like 1-10" in r.output
+    r = run("make", "--n", "2", "-j", "0", "-o", str(tmp_path / "x.parquet"))
+    assert r.exit_code == 1 and "jobs must be" in r.output and "Traceback" not in r.output
+    assert not (tmp_path / "x.parquet").exists()
 
 
 def test_make_writes_a_corpus(tmp_path):

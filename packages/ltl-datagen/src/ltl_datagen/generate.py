@@ -426,6 +426,8 @@ def make_corpus(
     """Generate every split and write the corpus atomically; returns the statistics written."""
     from joblib import Parallel, parallel_config
 
+    if jobs == 0:
+        raise LtlDatagenError("jobs must be a number of workers (1, 2, ...) or -1 for all cores")
     domain = get_domain(config.domain)
     store = ShardStore(work_dir or output.with_name(output.name + ".parts"), config, resume)
     client = None
