@@ -17,8 +17,9 @@ def atomic_write(path: str | Path, write: Callable[[Path], object]) -> Path:
     """Call ``write(tmp)`` to fill a temporary file next to ``path``, then move it into place.
 
     The temporary name keeps ``path``'s suffix, for writers that pick a format from it
-    (matplotlib's ``savefig``, Pillow's ``save``). On any error the temporary file is removed and
-    the target is untouched.
+    (matplotlib's ``savefig``, Pillow's ``save``). The file gets the permissions a plain ``open``
+    would give it (``mkstemp`` makes it owner-only), or those of the file it replaces. On any
+    error the temporary file is removed and the target is untouched.
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -28,6 +29,7 @@ def atomic_write(path: str | Path, write: Callable[[Path], object]) -> Path:
     tmp = Path(name)
     try:
         write(tmp)
+        os.chmod(tmp, _mode_for(path))
         os.replace(tmp, path)
     except BaseException:
         tmp.unlink(missing_ok=True)
@@ -38,3 +40,20 @@ def atomic_write(path: str | Path, write: Callable[[Path], object]) -> Path:
 def atomic_write_text(path: str | Path, text: str) -> Path:
     """Write ``text`` (UTF-8) to ``path`` atomically."""
     return atomic_write(path, lambda tmp: tmp.write_text(text, encoding="utf-8"))
+
+
+def _read_umask() -> int:
+    # os.umask can only be read by setting it; done once, at import, before any worker threads
+    umask = os.umask(0o022)
+    os.umask(umask)
+    return umask
+
+
+_UMASK = _read_umask()
+
+
+def _mode_for(path: Path) -> int:
+    try:
+        return path.stat().st_mode & 0o7777
+    except FileNotFoundError:
+        return 0o666 & ~_UMASK
