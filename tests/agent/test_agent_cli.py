@@ -68,8 +68,37 @@ def test_bad_config_values_are_refused_before_training(symbol_corpus, tmp_path):
         assert "Traceback" not in r.output
     assert not out.exists()
 
-    r = CliRunner().invoke(main, ["train", str(symbol_corpus), "--out", str(out),
-                                  "--total-env-steps", "-5"])
-    assert r.exit_code != 0 and "total_env_steps must be positive" in r.output
+    for args, message in [(["--total-env-steps", "-5"], "total_env_steps must be positive"),
+                          (["--total-env-steps", "inf"], "expected a whole number"),
+                          (["--total-env-steps", "nan"], "expected a whole number"),
+                          (["--total-env-steps", "1.5"], "expected a whole number"),
+                          (["--lr", "nan"], "lr must be a finite number"),
+                          (["--seed", "-1"], "seed must lie in [0, 2^32)"),
+                          (["--seed", str(2**70)], "seed must lie in [0, 2^32)"),
+                          (["--stop-after", "0"], "--stop-after")]:
+        r = CliRunner().invoke(main, ["train", str(symbol_corpus), "--out", str(out), *args])
+        _assert_clean_error(r, message)
     assert not out.exists()
+
+
+def test_bad_eval_options_are_one_line_errors(symbol_corpus, tmp_path):
+    run = tmp_path / "run"
+    r = CliRunner().invoke(main, [
+        "train", str(symbol_corpus), "--out", str(run), "--num-envs", "16",
+        "--total-env-steps", str(16 * 15), "--eval-interval", "0", "--no-progress"])
+    assert r.exit_code == 0, r.output
+    for args, message in [(["--num-envs", "0"], "--num-envs"),
+                          (["--max-formulas", "-1"], "--max-formulas"),
+                          (["--seeds", "0,-1"], "comma-separated integers >= 0"),
+                          (["--split", "nope"], "has no split 'nope'")]:
+        r = CliRunner().invoke(main, ["eval", str(run), str(symbol_corpus), *args])
+        _assert_clean_error(r, message)
+    assert not (run / "eval.json").exists()
+
+
+def _assert_clean_error(result, message: str) -> None:
+    """A non-zero exit through click with ``message``, not an exception escaping the command."""
+    assert result.exit_code != 0, result.output
+    assert isinstance(result.exception, SystemExit), repr(result.exception)
+    assert message in result.output, result.output
 

@@ -10,10 +10,17 @@ import sys
 
 import pytest
 import torch
+from safetensors import safe_open
+from safetensors.torch import save_file
 
 from ltl_agent.checkpoint import load_checkpoint
 from ltl_agent.config import A2CConfig
-from ltl_agent.errors import CheckpointError, DomainMismatchError, UnsupportedOperatorError
+from ltl_agent.errors import (
+    CheckpointError,
+    ConfigError,
+    DomainMismatchError,
+    UnsupportedOperatorError,
+)
 from ltl_agent.evaluate import evaluate, wilson_interval
 from ltl_agent.train import train
 from ltl_datagen import read_corpus
@@ -97,6 +104,26 @@ def test_missing_and_corrupt_checkpoints_are_clear_errors(symbol_corpus, tmp_pat
     path.write_bytes(b"not a checkpoint at all")
     with pytest.raises(CheckpointError):
         load_checkpoint(run)
+    path.write_bytes(data)
+    with safe_open(str(path), framework="pt") as f:
+        meta, tensors = f.metadata(), {k: f.get_tensor(k) for k in f.keys()}  # noqa: SIM118
+    config = json.loads(meta["config"])
+    for key, value in [("hidden", True), ("hidden", 2.5), ("lr", "fast"), ("extra", [])]:
+        edited = {**meta, "config": json.dumps({**config, key: value})}
+        save_file(tensors, str(path), metadata=edited)
+        with pytest.raises(CheckpointError, match=f"corrupt metadata \\({key} must be"):
+            load_checkpoint(run)
+
+
+@pytest.mark.parametrize("key, value, message", [
+    ("hidden", True, "hidden must be an integer"), ("num_envs", 8.0, "num_envs must be an integer"),
+    ("lr", float("nan"), "lr must be a finite number"), ("model", 3, "model must be a string"),
+    ("curriculum", 1, "curriculum must be true or false"), ("seed", -1, "seed must lie in"),
+])
+def test_config_values_of_the_wrong_type_are_refused(key, value, message):
+    with pytest.raises(ConfigError, match=message):
+        A2CConfig.from_dict({key: value})
+    assert A2CConfig.from_dict({"lr": 1, "threads": 0}).lr == 1  # an int is a fine float
 
 
 def test_refuses_to_overwrite_an_existing_run(symbol_corpus, tmp_path):

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 import sys
 from pathlib import Path
 
@@ -101,7 +102,7 @@ def main() -> None:
 @click.option("--set", "overrides", multiple=True, metavar="KEY=VALUE",
               help="Any other A2CConfig field, e.g. --set entropy_coef=0.05 (repeatable).")
 @click.option("--no-progress", is_flag=True, help="Log lines instead of a progress bar.")
-@click.option("--stop-after", type=int, default=None,
+@click.option("--stop-after", type=click.IntRange(min=1), default=None,
               help="Checkpoint and stop after this many updates (continue with --resume).")
 def train(corpus, model, out, resume, seed, num_envs, total_env_steps, lr, no_curriculum,
           eval_interval, overrides, no_progress, stop_after) -> None:
@@ -120,6 +121,9 @@ def train(corpus, model, out, resume, seed, num_envs, total_env_steps, lr, no_cu
         return
     if not corpus or not out:
         raise click.UsageError("train needs CORPUS and --out (or --resume RUN)")
+    if not math.isfinite(total_env_steps) or not float(total_env_steps).is_integer():
+        raise click.BadParameter(f"{total_env_steps}: expected a whole number (e.g. 5e6)",
+                                 param_hint="--total-env-steps")
     config = A2CConfig(
         model=model, seed=seed, num_envs=num_envs, total_env_steps=int(total_env_steps), lr=lr,
         curriculum=not no_curriculum, eval_interval=eval_interval,
@@ -136,8 +140,9 @@ def train(corpus, model, out, resume, seed, num_envs, total_env_steps, lr, no_cu
 @click.option("--seeds", default="0", show_default=True,
               help="Comma-separated evaluation seeds (env seeds; Craft maps differ per seed).")
 @click.option("--split", "splits", multiple=True, help="Splits to evaluate (default: all test).")
-@click.option("--num-envs", type=int, default=256, show_default=True)
-@click.option("--max-formulas", type=int, default=0, help="Per split; 0 = every formula.")
+@click.option("--num-envs", type=click.IntRange(min=1), default=256, show_default=True)
+@click.option("--max-formulas", type=click.IntRange(min=0), default=0,
+              help="Per split; 0 = every formula.")
 @click.option("--json-out", type=click.Path(dir_okay=False),
               help="Where to write the results (default: RUN/eval.json).")
 def eval_cmd(run, corpus, seeds, splits, num_envs, max_formulas, json_out) -> None:
@@ -155,8 +160,10 @@ def eval_cmd(run, corpus, seeds, splits, num_envs, max_formulas, json_out) -> No
     data = _run(read_corpus, corpus)
     try:
         seed_list = tuple(int(s) for s in seeds.split(",") if s.strip())
+        if any(s < 0 for s in seed_list):
+            raise ValueError
     except ValueError:
-        raise click.BadParameter(f"{seeds!r}: expected comma-separated integers",
+        raise click.BadParameter(f"{seeds!r}: expected comma-separated integers >= 0",
                                  param_hint="--seeds") from None
     if not seed_list:
         raise click.BadParameter("give at least one seed", param_hint="--seeds")

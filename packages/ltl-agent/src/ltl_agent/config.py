@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -19,6 +20,9 @@ from .errors import ConfigError
 
 #: The four agents of the paper's results table; the CLI's ``--model`` choices.
 MODELS: tuple[str, ...] = ("ours", "no-structure", "no-language", "no-time")
+_TYPES = {"int": int, "float": float, "bool": bool, "str": str, "dict": dict}
+_TYPE_NAMES = {int: "an integer", float: "a finite number", bool: "true or false", str: "a string",
+               dict: "a JSON object"}
 
 
 @dataclass
@@ -88,6 +92,7 @@ class A2CConfig:
 
     def validate(self) -> A2CConfig:
         """Raise :class:`ConfigError` for values that cannot work; return self."""
+        self._check_types()
         if self.model not in MODELS:
             raise ConfigError(f"unknown model {self.model!r}; choose one of {', '.join(MODELS)}")
         for name in (
@@ -104,6 +109,8 @@ class A2CConfig:
         for name in ("lr_decay_at", "lr_decay", "rmsprop_alpha", "curriculum_threshold"):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise ConfigError(f"{name} must lie in [0, 1], got {getattr(self, name)}")
+        if not 0 <= self.seed < 2**32:
+            raise ConfigError(f"seed must lie in [0, 2^32), got {self.seed}")
         if self.layers < 0:
             raise ConfigError(f"layers must be >= 0 (0 = domain default), got {self.layers}")
         if not 0.0 <= self.gamma <= 1.0 or not 0.0 <= self.gae_lambda <= 1.0:
@@ -113,6 +120,23 @@ class A2CConfig:
         if self.selection not in ("uniform", "sequential"):
             raise ConfigError(f"selection must be uniform or sequential, got {self.selection!r}")
         return self
+
+    def _check_types(self) -> None:
+        """Each field must hold its default's type (a config can come from an edited checkpoint
+        or from Python, where nothing else checks; ``True`` is no int and ``nan`` no number)."""
+        for f in dataclasses.fields(self):
+            value, want = getattr(self, f.name), _TYPES[str(f.type).split("[")[0]]
+            if want is dict:
+                ok = isinstance(value, dict)
+            elif want is float:
+                ok = (isinstance(value, (int, float)) and not isinstance(value, bool)
+                      and math.isfinite(value))
+            elif want is int:
+                ok = isinstance(value, int) and not isinstance(value, bool)
+            else:
+                ok = isinstance(value, want)
+            if not ok:
+                raise ConfigError(f"{f.name} must be {_TYPE_NAMES[want]}, got {value!r}")
 
     def resolved(self, domain: str) -> A2CConfig:
         """A copy with domain-dependent defaults filled in (layers)."""

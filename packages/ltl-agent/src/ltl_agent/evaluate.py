@@ -126,6 +126,11 @@ def evaluate(
     max_formulas: int = 0,
 ) -> list[SplitResult]:
     """:func:`evaluate_split` for each split (default: every test split) and seed."""
+    if num_envs < 1 or max_formulas < 0 or any(s < 0 for s in seeds) or not seeds:
+        raise LtlAgentError(
+            f"evaluation needs num_envs >= 1, max_formulas >= 0 and at least one seed, all seeds "
+            f">= 0 (got num_envs={num_envs}, max_formulas={max_formulas}, seeds={list(seeds)})"
+        )
     splits = splits or [s for s in corpus.splits if s != "train"] or ["train"]
     check_corpus(corpus, agent.spec.domain, splits)
     return [
