@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import json
+import shutil
 
 from click.testing import CliRunner
 
 from ltl_agent.cli import main
+from ltl_agent.plot import run_labels
 
 
 def test_train_eval_plot_round_trip(symbol_corpus, tmp_path):
@@ -26,9 +28,12 @@ def test_train_eval_plot_round_trip(symbol_corpus, tmp_path):
         (s, seed) for s in ("test-in", "test-1-10") for seed in (0, 1)
     }
     out = tmp_path / "curves.png"
-    r = CliRunner().invoke(main, ["plot", str(run), str(run), "--out", str(out)])
+    twin = tmp_path / "other" / "run"  # same folder name: both lines must stay
+    shutil.copytree(run, twin)
+    r = CliRunner().invoke(main, ["plot", str(run), str(twin), "--out", str(out)])
     assert r.exit_code == 0, r.output
     assert out.read_bytes()[:4] == b"\x89PNG"
+    assert run_labels([run, twin]) == [f"{tmp_path.name}/run", "other/run"]
     for seeds in ("a,b", ","):
         r = CliRunner().invoke(main, ["eval", str(run), str(symbol_corpus), "--seeds", seeds])
         assert r.exit_code == 2 and "--seeds" in r.output and "Traceback" not in r.output
@@ -89,7 +94,8 @@ def test_bad_eval_options_are_one_line_errors(symbol_corpus, tmp_path):
     assert r.exit_code == 0, r.output
     for args, message in [(["--num-envs", "0"], "--num-envs"),
                           (["--max-formulas", "-1"], "--max-formulas"),
-                          (["--seeds", "0,-1"], "comma-separated integers >= 0"),
+                          (["--seeds", "0,-1"], "comma-separated integers in [0, 2^32)"),
+                          (["--seeds", str(2**70)], "comma-separated integers in [0, 2^32)"),
                           (["--split", "nope"], "has no split 'nope'")]:
         r = CliRunner().invoke(main, ["eval", str(run), str(symbol_corpus), *args])
         _assert_clean_error(r, message)

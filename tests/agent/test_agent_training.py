@@ -44,7 +44,11 @@ def test_resume_continues_exactly_the_same_curve(symbol_corpus, tmp_path):
     part = train(symbol_corpus, tmp_path / "b", _config(), progress=False, log=lambda m: None,
                  stop_after=3)
     assert load_checkpoint(part).counters["update"] == 3
-    train(symbol_corpus, part, resume=True, progress=False, log=lambda m: None)
+    with (part / "train.csv").open("a") as f:
+        f.write("4,30")  # a row cut short by a crash mid-write
+    said = []
+    train(symbol_corpus, part, resume=True, progress=False, log=said.append)
+    assert any("dropped 1 malformed row" in m for m in said)
     assert _rows(straight / "train.csv") == _rows(part / "train.csv")
     a, b = load_checkpoint(straight), load_checkpoint(part)
     assert a.counters["curriculum"] == b.counters["curriculum"]

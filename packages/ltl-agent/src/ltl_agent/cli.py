@@ -33,6 +33,9 @@ def _run(fn, *args, **kwargs):
         return fn(*args, **kwargs)
     except _user_errors() as exc:
         raise click.ClickException(str(exc)) from None
+    except OSError as exc:  # a path the user gave that cannot be read or written
+        where = f": {exc.filename}" if exc.filename else ""
+        raise click.ClickException(f"{exc.strerror or exc}{where}") from None
 
 
 #: Config fields that ``train`` has its own option for (``--set`` refuses them: one way each).
@@ -79,7 +82,7 @@ def _parse_set(values: tuple[str, ...]) -> dict:
     return out
 
 
-@click.group()
+@click.group(context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(package_name="ltl-agent")
 def main() -> None:
     """Train, evaluate and plot agents that execute LTLf formulas zero-shot."""
@@ -106,32 +109,63 @@ def main() -> None:
               help="Checkpoint and stop after this many updates (continue with --resume).")
 def train(corpus, model, out, resume, seed, num_envs, total_env_steps, lr, no_curriculum,
           eval_interval, overrides, no_progress, stop_after) -> None:
-    """Train MODEL on CORPUS's train split (the domain is read from the corpus)."""
+    """Train MODEL on CORPUS's train split (the domain is read from the corpus).
+
+    With --resume RUN the run continues with its saved settings; only --total-env-steps (to
+    extend it), --stop-after, --no-progress and CORPUS (if the file moved) may be given.
+    """
     from .train import train as run_train
 
-    if resume:
-        from .checkpoint import load_checkpoint
-
-        ckpt = _run(load_checkpoint, resume)
-        corpus = corpus or ckpt.config.extra.get("corpus")
-        if not corpus:
-            raise click.UsageError("give the CORPUS to resume on")
-        _run(run_train, corpus, resume, resume=True, progress=not no_progress, log=click.echo,
-             stop_after=stop_after)
-        return
-    if not corpus or not out:
-        raise click.UsageError("train needs CORPUS and --out (or --resume RUN)")
     if not math.isfinite(total_env_steps) or not float(total_env_steps).is_integer():
         raise click.BadParameter(f"{total_env_steps}: expected a whole number (e.g. 5e6)",
                                  param_hint="--total-env-steps")
+    ctx = click.get_current_context()
+    if resume:
+        from .checkpoint import load_checkpoint
+
+        fixed = [f"--{name.replace('_', '-')}" for name in RESUME_FIXED
+                 if ctx.get_parameter_source(name) is not click.core.ParameterSource.DEFAULT]
+        if fixed:
+            raise click.UsageError(
+                f"{', '.join(fixed).replace('--overrides', '--set')}: a resumed run keeps the "
+                "settings it was started with (start a new --out to change them)"
+            )
+        ckpt = _run(load_checkpoint, resume)
+        saved = ckpt.config.extra.get("corpus")
+        corpus = corpus or saved
+        if not corpus:
+            raise click.UsageError("give the CORPUS to resume on")
+        if corpus == saved and not Path(saved).is_file():
+            raise click.UsageError(f"the corpus this run was trained on, {saved} (as saved in "
+                                   "its checkpoint), is gone; give its new path as CORPUS")
+        extend = (int(total_env_steps) if ctx.get_parameter_source("total_env_steps")
+                  is not click.core.ParameterSource.DEFAULT else None)
+        _interruptible(run_train, corpus, resume, resume=True, progress=not no_progress,
+                       log=click.echo, stop_after=stop_after, total_env_steps=extend)
+        return
+    if not corpus or not out:
+        raise click.UsageError("train needs CORPUS and --out (or --resume RUN)")
     config = A2CConfig(
         model=model, seed=seed, num_envs=num_envs, total_env_steps=int(total_env_steps), lr=lr,
         curriculum=not no_curriculum, eval_interval=eval_interval,
         **_parse_set(overrides),
     )
     _run(config.validate)
-    _run(run_train, corpus, out, config, progress=not no_progress, log=click.echo,
-         stop_after=stop_after)
+    _interruptible(run_train, corpus, out, config, progress=not no_progress, log=click.echo,
+                   stop_after=stop_after)
+
+
+#: train options a resumed run cannot change (it continues with its checkpoint's settings).
+RESUME_FIXED = ("model", "out", "seed", "num_envs", "lr", "no_curriculum", "eval_interval",
+                "overrides")
+
+
+def _interruptible(fn, *args, **kwargs) -> None:
+    """Run training; after a Ctrl-C (the checkpoint is saved by then) exit with the shell's 130."""
+    try:
+        _run(fn, *args, **kwargs)
+    except KeyboardInterrupt:
+        sys.exit(130)
 
 
 @main.command("eval")
@@ -144,26 +178,31 @@ def train(corpus, model, out, resume, seed, num_envs, total_env_steps, lr, no_cu
 @click.option("--max-formulas", type=click.IntRange(min=0), default=0,
               help="Per split; 0 = every formula.")
 @click.option("--json-out", type=click.Path(dir_okay=False),
-              help="Where to write the results (default: RUN/eval.json).")
+              help="Where to write the results (default: eval.json next to the checkpoint).")
 def eval_cmd(run, corpus, seeds, splits, num_envs, max_formulas, json_out) -> None:
     """Success rate (95% Wilson CI) per split of the deterministic policy of RUN on CORPUS."""
 
     from ltl_datagen.corpus import read_corpus
     from ltl_datagen.files import atomic_write_text
 
-    from .checkpoint import load_checkpoint
+    from .checkpoint import checkpoint_path, load_checkpoint
     from .evaluate import evaluate
+    from .files import check_writable
 
+    path = Path(json_out) if json_out else checkpoint_path(run).parent / "eval.json"
     ckpt = _run(load_checkpoint, run)
+    _run(check_writable, path)  # before minutes of evaluation, not after
     ckpt.config.configure_torch()
     agent = _run(ckpt.agent)
     data = _run(read_corpus, corpus)
+    if not splits and not [s for s in data.splits if s != "train"]:
+        click.echo(f"note: {corpus} has no test splits; evaluating on train", err=True)
     try:
         seed_list = tuple(int(s) for s in seeds.split(",") if s.strip())
-        if any(s < 0 for s in seed_list):
+        if any(not 0 <= s < 2**32 for s in seed_list):
             raise ValueError
     except ValueError:
-        raise click.BadParameter(f"{seeds!r}: expected comma-separated integers >= 0",
+        raise click.BadParameter(f"{seeds!r}: expected comma-separated integers in [0, 2^32)",
                                  param_hint="--seeds") from None
     if not seed_list:
         raise click.BadParameter("give at least one seed", param_hint="--seeds")
@@ -174,11 +213,10 @@ def eval_cmd(run, corpus, seeds, splits, num_envs, max_formulas, json_out) -> No
         gap = "" if r.optimality_gap is None else f"{r.optimality_gap:6.2f}"
         click.echo(f"{r.split:<12} {r.seed:>4} {r.formulas:>6} {r.success:8.3f} "
                    f"[{r.ci_low:.3f}, {r.ci_high:.3f}] {r.mean_steps:6.2f} {gap:>6}")
-    path = Path(json_out) if json_out else Path(run) / "eval.json"
     payload = {"run": str(run), "corpus": str(corpus), "model": ckpt.config.model,
                "update": ckpt.counters.get("update"), "env_steps": ckpt.counters.get("env_steps"),
                "results": [r.to_dict() for r in results]}
-    atomic_write_text(path, json.dumps(payload, indent=2) + "\n")
+    _run(atomic_write_text, path, json.dumps(payload, indent=2) + "\n")
     click.echo(f"wrote {path}")
 
 

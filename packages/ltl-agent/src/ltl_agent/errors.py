@@ -25,3 +25,7 @@ class UnsupportedOperatorError(LtlAgentError, ValueError):
 
 class ConfigError(LtlAgentError, ValueError):
     """A configuration value is invalid (unknown model name, bad size, ...)."""
+
+
+class MetricsError(LtlAgentError):
+    """A run's ``train.csv`` or ``eval.csv`` is unreadable or malformed."""

@@ -3,8 +3,13 @@
 from __future__ import annotations
 
 import csv
+import io
 from pathlib import Path
 from typing import Any
+
+from ltl_datagen.files import atomic_write_text
+
+from .errors import MetricsError
 
 TRAIN_FIELDS = [
     "update", "env_steps", "wall_time", "sps", "episodes", "reward", "train_success",
@@ -17,24 +22,22 @@ EVAL_FIELDS = [
 
 
 class MetricsLog:
-    """Append-only CSV logs. On resume, rows past the checkpoint are dropped first, so the resumed
-    run continues the same curve without duplicates."""
+    """Append-only CSV logs. On resume, rows past the checkpoint are dropped first (atomically), so
+    the resumed run continues the same curve without duplicates."""
 
-    def __init__(self, run: Path, resume_update: int | None = None) -> None:
+    def __init__(self, run: Path, resume_update: int | None = None, log: Any = None) -> None:
         self.run = run
         self.files = {"train": run / "train.csv", "eval": run / "eval.csv"}
         self.fields = {"train": TRAIN_FIELDS, "eval": EVAL_FIELDS}
         for name, path in self.files.items():
-            if resume_update is None or not path.exists():
-                with path.open("w", newline="") as f:
-                    csv.DictWriter(f, self.fields[name]).writeheader()
-            else:
-                with path.open(newline="") as f:
-                    rows = [r for r in csv.DictReader(f) if int(r["update"]) <= resume_update]
-                with path.open("w", newline="") as f:
-                    w = csv.DictWriter(f, self.fields[name])
-                    w.writeheader()
-                    w.writerows(rows)
+            rows: list[dict[str, str]] = []
+            if resume_update is not None and path.exists():
+                rows, dropped = read_metrics(path, lenient=True)
+                if dropped and log is not None:
+                    log(f"{path}: dropped {dropped} malformed row(s) (left by a crash mid-write)")
+                rows = [r for r in rows if int(r["update"]) <= resume_update]
+            fields = self.fields[name]
+            atomic_write_text(path, _csv_text(fields, rows))
         self.tb: Any = None
         try:
             from torch.utils.tensorboard import SummaryWriter
@@ -44,9 +47,11 @@ class MetricsLog:
             self.tb = None
 
     def write(self, name: str, row: dict[str, Any]) -> None:
+        # One write call per row, so a crash leaves at most one partial last line (which
+        # read_metrics drops on resume).
+        line = _csv_text(self.fields[name], [row], header=False)
         with self.files[name].open("a", newline="") as f:
-            fields = self.fields[name]
-            csv.DictWriter(f, fields).writerow({k: row.get(k, "") for k in fields})
+            f.write(line)
         if self.tb is not None:
             step = int(row["env_steps"])
             prefix = f"eval/{row['split']}/" if name == "eval" else "train/"
@@ -59,6 +64,59 @@ class MetricsLog:
             self.tb.close()
 
 
-def read_csv(path: Path) -> list[dict[str, str]]:
-    with path.open(newline="") as f:
-        return list(csv.DictReader(f))
+def _csv_text(fields: list[str], rows: list[dict[str, Any]], header: bool = True) -> str:
+    buf = io.StringIO(newline="")
+    w = csv.DictWriter(buf, fields)
+    if header:
+        w.writeheader()
+    w.writerows({k: r.get(k, "") for k in fields} for r in rows)
+    return buf.getvalue()
+
+
+def read_metrics(path: Path, lenient: bool = False) -> tuple[list[dict[str, str]], int]:
+    """The rows of a run's ``train.csv`` or ``eval.csv`` and how many malformed ones were dropped.
+
+    A row is well-formed when it has every column and integer ``update`` and ``env_steps``. The
+    last row may be cut short by a crash (or be in flight while a run is training), so it is
+    dropped quietly; any other malformed row raises :class:`MetricsError` with its line number,
+    unless ``lenient`` (resume: keep what can be kept, and say how much was dropped).
+    """
+    try:
+        with path.open(newline="", encoding="utf-8") as f:
+            reader = csv.DictReader(f)
+            rows = list(reader)
+            fields = reader.fieldnames or []
+    except (UnicodeDecodeError, csv.Error) as exc:
+        raise MetricsError(f"{path} is not a CSV metrics file ({exc})") from None
+    except OSError as exc:
+        raise MetricsError(f"cannot read {path}: {exc.strerror or exc}") from None
+    missing = [k for k in ("update", "env_steps") if k not in fields]
+    if missing:
+        raise MetricsError(f"{path} is not an ltl-agent metrics file (no column {missing[0]!r})")
+    good: list[dict[str, str]] = []
+    dropped = 0
+    for i, row in enumerate(rows):
+        if _well_formed(row, fields):
+            good.append(row)
+            continue
+        dropped += 1
+        if not lenient and i != len(rows) - 1:
+            raise MetricsError(f"{path}, line {i + 2}: malformed row {_shown(row)}; fix or "
+                               "delete that line")
+    return good, dropped
+
+
+def _well_formed(row: dict[str, Any], fields: list[str]) -> bool:
+    if None in row or any(row.get(k) is None for k in fields):  # too many / too few columns
+        return False
+    try:
+        int(row["update"])
+        int(row["env_steps"])
+    except ValueError:
+        return False
+    return True
+
+
+def _shown(row: dict[str, Any]) -> str:
+    text = ",".join(str(v) for k, v in row.items() if k is not None and v is not None)
+    return repr(text[:60])

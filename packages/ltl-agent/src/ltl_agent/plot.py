@@ -7,41 +7,58 @@ from pathlib import Path
 
 from ltl_datagen.files import atomic_write
 
-from .errors import CheckpointError
-from .metrics import read_csv
+from .errors import CheckpointError, MetricsError
+from .files import check_writable
+from .metrics import read_metrics
 
 
 def plot_runs(
     runs: list[Path], out: Path, splits: list[str] | None = None, title: str = ""
 ) -> Path:
-    """One panel per split, one line per run (label: the run directory's name)."""
+    """One panel per split, one line per run (label: the shortest path suffix that tells the runs
+    apart, so ``a/run`` and ``b/run`` stay two lines)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    out = Path(out)
+    _check_output(out, plt)
+    labels = run_labels([Path(r) for r in runs])
     curves: dict[str, dict[str, tuple[list[float], list[float]]]] = defaultdict(dict)
-    for run in runs:
+    seen: set[str] = set()
+    for run, label in zip(runs, labels):
         path = Path(run) / "eval.csv"
-        if not path.exists():
+        if not path.is_file():
             raise CheckpointError(f"{run}: no eval.csv (is it a training run directory?)")
         per: dict[str, tuple[list[float], list[float]]] = defaultdict(lambda: ([], []))
-        for row in read_csv(path):
+        rows, _ = read_metrics(path)
+        for line, row in enumerate(rows, start=2):
+            seen.add(row["split"])
             if splits and row["split"] not in splits:
                 continue
             xs, ys = per[row["split"]]
-            xs.append(float(row["env_steps"]))
-            ys.append(float(row["success"]))
+            try:
+                xs.append(float(row["env_steps"]))
+                ys.append(float(row["success"]))
+            except (KeyError, ValueError):
+                raise MetricsError(f"{path}, row {line}: no numeric success") from None
         for split, xy in per.items():
-            curves[split][Path(run).name] = xy
+            curves[split][label] = xy
     if not curves:
-        raise CheckpointError("no evaluation rows to plot in " + ", ".join(map(str, runs)))
+        wanted = f" for split(s) {', '.join(splits)}" if splits else ""
+        have = f" (they have: {', '.join(sorted(seen))})" if seen else ""
+        raise CheckpointError(
+            f"no evaluation rows{wanted} to plot in {', '.join(map(str, runs))}{have}"
+        )
     names = sorted(curves, key=lambda s: (s != "test-in", s))
     fig, axes = plt.subplots(1, len(names), figsize=(4.2 * len(names), 3.4), squeeze=False,
                              sharey=True)
     for ax, split in zip(axes[0], names):
-        for label, (xs, ys) in sorted(curves[split].items()):
-            ax.plot(xs, ys, label=label, lw=1.6)
+        for label in labels:
+            if label in curves[split]:
+                xs, ys = curves[split][label]
+                ax.plot(xs, ys, label=label, lw=1.6)
         ax.set_title(split)
         ax.set_xlabel("env steps")
         ax.set_ylim(-0.02, 1.02)
@@ -51,6 +68,37 @@ def plot_runs(
     if title:
         fig.suptitle(title)
     fig.tight_layout()
-    atomic_write(out, lambda tmp: fig.savefig(tmp, dpi=120))
+    fmt = out.suffix[1:].lower()
+    atomic_write(out, lambda tmp: fig.savefig(tmp, dpi=120, format=fmt))
     plt.close(fig)
     return out
+
+
+def run_labels(runs: list[Path]) -> list[str]:
+    """The shortest trailing path of each run that no other run shares; a run given twice is an
+    error (its two lines would be one)."""
+    resolved = [r.resolve() for r in runs]
+    for i, r in enumerate(resolved):
+        if r in resolved[:i]:
+            raise CheckpointError(f"{runs[i]} is given twice")
+    parts = [r.parts for r in resolved]
+    depth = 1
+    while depth < max(len(p) for p in parts):
+        tails = [p[-depth:] for p in parts]
+        if len(set(tails)) == len(tails):
+            break
+        depth += 1
+    return ["/".join(p[-depth:]) for p in parts]
+
+
+def _check_output(out: Path, plt) -> None:
+    """Refuse an output that cannot be written before any work is done."""
+    supported = plt.figure().canvas.get_supported_filetypes()
+    plt.close("all")
+    fmt = out.suffix[1:].lower()
+    if fmt not in supported:
+        raise CheckpointError(
+            f"--out {out}: give a file name ending in one of "
+            f"{', '.join('.' + k for k in sorted(supported))} (the suffix picks the format)"
+        )
+    check_writable(out)

@@ -15,6 +15,7 @@ Loss per update (standard A2C with GAE, as the authors' ``a2c.py``)::
 
 from __future__ import annotations
 
+import dataclasses
 import signal
 import time
 from pathlib import Path
@@ -30,7 +31,7 @@ from .checkpoint import load_checkpoint, restore_optimizer, save_checkpoint
 from .config import A2CConfig
 from .curriculum import Curriculum
 from .envs import check_corpus, make_env
-from .errors import CheckpointError
+from .errors import CheckpointError, ConfigError
 from .evaluate import _to_env, evaluate
 from .metrics import MetricsLog
 from .models import Agent, EnvSpec, build_agent
@@ -114,19 +115,31 @@ def train(
     progress: bool = True,
     log: Any = print,
     stop_after: int | None = None,
+    total_env_steps: int | None = None,
 ) -> Path:
     """Train (or with ``resume`` continue) the run in ``out``; returns its directory.
 
-    ``stop_after`` ends this call after that many updates with a checkpoint, exactly as a Ctrl-C
-    would (for time-boxed sessions and the resume tests).
+    ``stop_after`` ends this call after that many updates with a checkpoint, as a Ctrl-C does
+    (for time-boxed sessions and the resume tests). A Ctrl-C finishes the update, saves a
+    checkpoint and then raises ``KeyboardInterrupt``. ``total_env_steps`` with ``resume`` extends
+    (or shortens) the run; the learning-rate drop moves with it, since it sits at a fraction of
+    training.
     """
     out = Path(out)
     ckpt = None
     if resume:
         ckpt = load_checkpoint(out)
         config = ckpt.config
-    elif config is None:
-        config = A2CConfig()
+        if total_env_steps is not None:
+            done = int(ckpt.counters.get("env_steps", 0))
+            if total_env_steps < done:
+                raise ConfigError(f"{out} has already trained {done} env steps; "
+                                  f"--total-env-steps {total_env_steps} would undo them")
+            config = ckpt.config = dataclasses.replace(config, total_env_steps=total_env_steps)
+    else:
+        if config is None:
+            config = A2CConfig()
+        _check_new_run_dir(out)
     config.validate()
     config.configure_torch()
     corpus = read_corpus(corpus_path)
@@ -134,7 +147,7 @@ def train(
     env = make_env(corpus, "train", config.num_envs, seed=config.seed, selection=config.selection)
     spec = EnvSpec.from_env(env)
     config = config.resolved(spec.domain)
-    config.extra.setdefault("corpus", str(corpus_path))
+    config.extra.setdefault("corpus", str(Path(corpus_path).resolve()))
     if ckpt is not None:
         ckpt.spec.check_compatible(spec)
     torch.manual_seed(config.seed)
@@ -165,22 +178,20 @@ def train(
         if update >= config.updates:
             log(f"{out}: already trained for {update} updates; nothing to do")
             return out
-    elif (out / "checkpoint.safetensors").exists():
-        raise CheckpointError(f"{out} already holds a run; pass --resume {out} or pick a new --out")
     out.mkdir(parents=True, exist_ok=True)
     config.save(out / "config.json")
-    metrics = MetricsLog(out, resume_update=update if ckpt is not None else None)
+    metrics = MetricsLog(out, resume_update=update if ckpt is not None else None, log=log)
 
     def counters() -> dict[str, Any]:
         return {"update": update, "env_steps": env_steps, "wall_time": wall,
                 "curriculum": curriculum.to_dict()}
 
-    stop = {"requested": False}
+    stop = {"requested": False, "interrupted": False}
 
     def on_sigint(signum, frame):  # first Ctrl-C: finish the update, checkpoint, exit
         if stop["requested"]:
             raise KeyboardInterrupt
-        stop["requested"] = True
+        stop["requested"] = stop["interrupted"] = True
         log("interrupt: finishing this update, then saving a checkpoint (Ctrl-C again to abort)")
 
     old_handler = signal.signal(signal.SIGINT, on_sigint)
@@ -256,4 +267,19 @@ def train(
     if stop["requested"]:
         save_checkpoint(out, agent, optimizer, counters())
         log(f"saved checkpoint at update {update}; continue with `ltl-agent train --resume {out}`")
+        if stop["interrupted"]:
+            raise KeyboardInterrupt
     return out
+
+
+def _check_new_run_dir(out: Path) -> None:
+    """A new run goes into a new or empty directory: never over another run or a user's files."""
+    if out.exists() and not out.is_dir():
+        raise CheckpointError(f"--out {out} is a file; give a directory for the run")
+    if (out / "checkpoint.safetensors").exists():
+        raise CheckpointError(f"{out} already holds a run; pass --resume {out} or pick a new --out")
+    if out.is_dir() and any(out.iterdir()):
+        raise CheckpointError(
+            f"{out} is not empty and holds no checkpoint to resume (a run that crashed before "
+            "its first checkpoint, or other files); pick a new --out or empty it"
+        )
