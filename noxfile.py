@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import shutil
+
 import nox
 
 nox.options.sessions = ["tests", "lint"]
@@ -48,3 +50,7 @@ def demo(session: nox.Session) -> None:
     session.run("ltl-datagen", "make", "--n", "1000", "--n-test", "200", "-j", "2",
                 "-o", "demo/symbol.parquet", "--force")
     session.run("ltl-datagen", "stats", "demo/symbol.parquet")
+    shutil.rmtree("demo/ours", ignore_errors=True)  # a new run needs a new or empty --out
+    session.run("ltl-agent", "train", "demo/symbol.parquet", "--out", "demo/ours",
+                "--total-env-steps", "5e5", "--no-progress")
+    session.run("ltl-agent", "eval", "demo/ours", "demo/symbol.parquet")
