@@ -123,12 +123,12 @@ def train(corpus, model, out, resume, seed, num_envs, total_env_steps, lr, no_cu
     if resume:
         from .checkpoint import load_checkpoint
 
-        fixed = [f"--{name.replace('_', '-')}" for name in RESUME_FIXED
+        fixed = [flag for name, flag in RESUME_FIXED.items()
                  if ctx.get_parameter_source(name) is not click.core.ParameterSource.DEFAULT]
         if fixed:
             raise click.UsageError(
-                f"{', '.join(fixed).replace('--overrides', '--set')}: a resumed run keeps the "
-                "settings it was started with (start a new --out to change them)"
+                f"{', '.join(fixed)}: a resumed run keeps the settings it was started with "
+                "(start a new --out to change them)"
             )
         ckpt = _run(load_checkpoint, resume)
         saved = ckpt.config.extra.get("corpus")
@@ -156,8 +156,10 @@ def train(corpus, model, out, resume, seed, num_envs, total_env_steps, lr, no_cu
 
 
 #: train options a resumed run cannot change (it continues with its checkpoint's settings).
-RESUME_FIXED = ("model", "out", "seed", "num_envs", "lr", "no_curriculum", "eval_interval",
-                "overrides")
+RESUME_FIXED = {
+    "model": "--model", "out": "--out", "seed": "--seed", "num_envs": "--num-envs", "lr": "--lr",
+    "no_curriculum": "--no-curriculum", "eval_interval": "--eval-interval", "overrides": "--set",
+}
 
 
 def _interruptible(fn, *args, **kwargs) -> None:
