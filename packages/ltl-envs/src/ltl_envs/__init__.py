@@ -7,7 +7,14 @@ import, use the id ``"ltl_envs:ltl_envs/Symbol-v0"``: Gymnasium imports the modu
 
 from __future__ import annotations
 
-from .errors import ActionError, CorpusDomainError, LtlEnvsError, SelectionError
+from .errors import (
+    ActionError,
+    ArgumentError,
+    CorpusDomainError,
+    CorpusError,
+    LtlEnvsError,
+    SelectionError,
+)
 from .symbol import SymbolEnv, SymbolVectorEnv
 
 __version__ = "0.1.0"
@@ -42,6 +49,7 @@ def register_envs() -> None:
 register_envs()
 
 __all__ = [
-    "ActionError", "CorpusDomainError", "CraftEnv", "CraftVectorEnv", "LtlEnvsError",
-    "SelectionError", "SymbolEnv", "SymbolVectorEnv", "register_envs",
+    "ActionError", "ArgumentError", "CorpusDomainError", "CorpusError", "CraftEnv",
+    "CraftVectorEnv", "LtlEnvsError", "SelectionError", "SymbolEnv", "SymbolVectorEnv",
+    "register_envs",
 ]

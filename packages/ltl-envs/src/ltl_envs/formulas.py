@@ -21,12 +21,27 @@ from ltl_datagen.automaton import DFA
 from ltl_datagen.corpus import Corpus, tree_from_arrays
 from ltl_datagen.formula import Formula
 
-from .errors import SelectionError
+from .errors import CorpusError, SelectionError
 
 #: Bit position used to pad ``gather``: valuations are non-negative int64, so this bit is 0.
 _PAD_BIT = 62
 #: Alphabets up to this many propositions get tables expanded to the full alphabet.
 EXPAND_LIMIT = 8
+
+
+def split_positions(corpus: Corpus, split: str) -> np.ndarray:
+    """Row positions of ``split``, or :class:`CorpusError` naming the splits there are (or saying
+    the corpus is empty, rather than listing nothing)."""
+    name = corpus.path or "<in memory>"
+    splits = corpus.splits
+    if not splits:
+        raise CorpusError(
+            f"corpus {name} is empty (no formulas in any split); make one with "
+            "`ltl-datagen make --n N` and N > 0"
+        )
+    if split not in splits:
+        raise CorpusError(f"corpus {name} has no split {split!r}; it has: {', '.join(splits)}")
+    return corpus.split_indices(split)
 
 
 class FormulaBank:
@@ -53,7 +68,7 @@ class FormulaBank:
         self.vocabulary = vocabulary
         self.split = split
         self._compile = compile
-        positions = corpus.split_indices(split)  # CorpusError for an unknown split
+        positions = split_positions(corpus, split)
         ops, left, right = (corpus.column(c) for c in ("tree_ops", "tree_left", "tree_right"))
         # max_nodes defaults to the largest tree over ALL splits, so train and test envs of one
         # corpus share one observation space (and one network input size).

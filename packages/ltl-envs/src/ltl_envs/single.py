@@ -13,6 +13,7 @@ from typing import Any, ClassVar
 import gymnasium as gym
 import numpy as np
 
+from . import checks
 from .vector import FormulaVectorEnv
 
 
@@ -53,6 +54,8 @@ class FormulaEnv(gym.Env):
         self.vector.set_max_elements(k)
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        # Checked before gymnasium seeds np_random, which has its own error for a bad seed.
+        checks.base_seed(seed, 1)
         super().reset(seed=seed)
         obs, info = self.vector.reset(seed=seed, options=options)
         return _first(obs), _first(info)

@@ -46,19 +46,37 @@ from gymnasium.vector.utils import batch_space
 from ltl_datagen.automaton import DFA
 from ltl_datagen.corpus import Corpus, read_corpus
 from ltl_datagen.domains import Domain
+from ltl_datagen.errors import CorpusError as DatagenCorpusError
 from ltl_datagen.formula import Formula
 
-from . import rng
-from .errors import CorpusDomainError, LtlEnvsError, SelectionError
+from . import checks, rng
+from .errors import ArgumentError, CorpusDomainError, CorpusError, LtlEnvsError, SelectionError
 from .formulas import FormulaBank
 from .rewards import decay_table, step_outcome
 
 Selection = str | Callable[[np.random.Generator, np.ndarray], int]
 
+#: Largest ``max_nodes``: the tree observation arrays are int16 (child indices < max_nodes).
+MAX_NODES_LIMIT = int(np.iinfo(np.int16).max) + 1
+
 
 def load_corpus(corpus: str | Path | Corpus, domain: Domain, env_name: str) -> Corpus:
-    """Open a corpus and check it belongs to ``domain``."""
-    c = corpus if isinstance(corpus, Corpus) else read_corpus(corpus)
+    """Open a corpus and check it belongs to ``domain``.
+
+    ltl-datagen's ``CorpusError`` is re-raised as this package's :class:`CorpusError` (which is
+    both), so the environments keep their promise that every user error is an ``LtlEnvsError``.
+    """
+    if isinstance(corpus, Corpus):
+        c = corpus
+    elif isinstance(corpus, (str, Path)):
+        try:
+            c = read_corpus(corpus)
+        except DatagenCorpusError as exc:
+            raise CorpusError(str(exc)) from exc
+    else:
+        raise ArgumentError(
+            f"corpus must be a path to a corpus file or an ltl_datagen Corpus, got {corpus!r}"
+        )
     if c.domain.name != domain.name:
         raise CorpusDomainError(
             f"corpus {c.path or '<in memory>'} is a {c.domain.name!r} corpus, but {env_name} "
@@ -93,26 +111,30 @@ class FormulaVectorEnv(VectorEnv):
         autoreset: bool = True,
         max_episode_steps: int | None = None,  # passed by gymnasium.make_vec; the horizon rules
     ) -> None:
-        if num_envs < 1:
-            raise LtlEnvsError(f"num_envs must be >= 1, got {num_envs}")
+        num_envs = checks.integer("num_envs", num_envs, lo=1)
         if not (isinstance(selection, str) and selection in ("uniform", "sequential")) and not (
             callable(selection)
         ):
             raise SelectionError(
                 f"selection must be 'uniform', 'sequential' or a callable, got {selection!r}"
             )
-        if not 0.0 <= reward_decay <= 1.0:
-            raise LtlEnvsError(f"reward_decay must be in [0, 1], got {reward_decay}")
+        reward_decay = checks.real("reward_decay", reward_decay, lo=0.0, hi=1.0)
+        seed = checks.base_seed(seed, num_envs)
+        if horizon is not None:
+            horizon = checks.integer("horizon", horizon, lo=1)
+        if max_nodes is not None:
+            # Tree arrays are int16 and child indices go up to max_nodes - 1.
+            max_nodes = checks.integer("max_nodes", max_nodes, lo=1, hi=MAX_NODES_LIMIT)
+        if not isinstance(split, str):
+            raise ArgumentError(f"split must be a split name (a string), got {split!r}")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise LtlEnvsError(
+            raise ArgumentError(
                 f"render_mode {render_mode!r} is not supported by {self.env_name}; "
                 f"choose one of {self.metadata['render_modes'] or 'none'}"
             )
         self.corpus = load_corpus(corpus, self.domain, self.env_name)
-        self.horizon = int(horizon) if horizon is not None else self.corpus.horizon
-        if self.horizon < 1:
-            raise LtlEnvsError(f"horizon must be >= 1, got {self.horizon}")
-        self.num_envs = int(num_envs)
+        self.horizon = horizon if horizon is not None else self.corpus.horizon
+        self.num_envs = num_envs
         self.split = split
         self.reward_decay = float(reward_decay)
         self.render_mode = render_mode
@@ -214,14 +236,13 @@ class FormulaVectorEnv(VectorEnv):
     ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
         """Reset all environments (or those of ``options["reset_mask"]``).
 
-        ``seed=s`` seeds environment ``i`` with ``s + i`` (a list gives one seed per environment)
-        and restarts the episode counters, so the same seed replays the same episodes.
+        ``seed=s`` seeds environment ``i`` with ``s + i`` (a list gives one seed per environment;
+        seeds are in ``[0, 2**64)``) and restarts the episode counters, so the same seed replays
+        the same episodes.
         """
         n = self.num_envs
-        if seed is not None:
-            seeds = [seed + i for i in range(n)] if isinstance(seed, int) else list(seed)
-            if len(seeds) != n:
-                raise LtlEnvsError(f"reset got {len(seeds)} seeds for {n} environments")
+        seeds = checks.episode_seeds(seed, n)
+        if seeds is not None:
             self._seeds = np.asarray(seeds, dtype=np.uint64)
             self._episode[:] = 0
             self._sequential_counter = 0
@@ -235,7 +256,7 @@ class FormulaVectorEnv(VectorEnv):
         else:
             mask = np.asarray(mask, dtype=bool)
             if mask.shape != (n,):
-                raise LtlEnvsError(f"reset_mask must have shape ({n},), got {mask.shape}")
+                raise ArgumentError(f"reset_mask must have shape ({n},), got {mask.shape}")
             idx = np.flatnonzero(mask)
         self._begin(idx)
         info: dict[str, Any] = {

@@ -33,7 +33,7 @@ from ltl_datagen.automaton import DFA, compile_formula
 from ltl_datagen.domains import CRAFT
 from ltl_datagen.formula import Formula, node_vocabulary
 
-from .. import rng
+from .. import checks, rng
 from ..errors import ActionError
 from ..single import FormulaEnv
 from ..vector import FormulaVectorEnv
@@ -55,7 +55,8 @@ class CraftVectorEnv(FormulaVectorEnv):
 
     Extra kwargs: ``map_pool`` (solvable maps kept per formula, 16), ``map_bank`` (candidate maps
     shared by all formulas, 256), ``map_tries`` (maps tried per formula before it is reported
-    unsolvable, 64), ``map_seed`` (0; the maps are a function of it, not of the episode seed).
+    unsolvable, 64), ``map_seed`` (0, in ``[0, 2**64)``; the maps are a function of it, not of the
+    episode seed). The first three must be >= 1; pool and tries are capped at ``map_bank``.
     """
 
     domain = CRAFT
@@ -68,6 +69,12 @@ class CraftVectorEnv(FormulaVectorEnv):
         self, corpus, split: str = "train", num_envs: int = 1, *, map_pool: int = 16,
         map_bank: int = 256, map_tries: int = 64, map_seed: int = 0, **kwargs: Any,
     ) -> None:
+        # Checked before the corpus is loaded; a pool or a try budget of 0 would otherwise serve
+        # every formula as unsolvable without a word.
+        map_pool = checks.integer("map_pool", map_pool, lo=1)
+        map_bank = checks.integer("map_bank", map_bank, lo=1)
+        map_tries = checks.integer("map_tries", map_tries, lo=1)
+        map_seed = checks.seed_value("map_seed", map_seed)
         super().__init__(corpus, split, num_envs, **kwargs)
         self.maps = MapBank(self.horizon, bank_size=map_bank, pool_size=map_pool,
                             max_tries=map_tries, map_seed=map_seed)
