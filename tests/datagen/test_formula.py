@@ -91,3 +91,26 @@ def test_canonical_form_does_not_depend_on_formula_creation_order():
     first = parse("G c & (c | G X (a & !a))").canonical
     spot.formula("c | G X (a & !a)")
     assert parse("(c | G X(a & !a)) & G c").canonical == first
+
+
+@pytest.mark.parametrize("text", ['"a b" & c', '"a-b" U c', 'G "x.y"', '"Fa" | F a'])
+def test_names_that_need_quotes_print_quoted_and_parse_back(text):
+    f = parse(text)
+    assert parse(str(f)) == f
+    assert spot.formula(f.canonical) == spot.formula(text)
+
+
+def test_strong_next_converts_to_spot():
+    f = parse("G(a -> X[!] b)")
+    assert f.to_spot() == spot.formula("G(a -> X[!] b)")
+    assert "X[!]" in f.operators() and parse(str(f)) == f
+
+
+def test_operator_names_as_propositions_and_deep_nesting_are_refused():
+    with pytest.raises(UnsupportedFormulaError, match="name of an operator"):
+        parse('"F" & a')
+    with pytest.raises(UnsupportedFormulaError, match="250 levels deep"):
+        parse("X " * 250 + "a")
+    with pytest.raises(UnsupportedFormulaError, match="299 levels deep"):
+        parse(" & ".join(f"p{i}" for i in range(300)))
+    assert parse("X " * 200 + "a").depth == 200

@@ -1,5 +1,6 @@
 """End-to-end generation: splits, pairs, disjointness, determinism across jobs, resume, dask."""
 
+import json
 import os
 import signal
 import subprocess
@@ -10,11 +11,12 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
+from ltl_datagen import generate
 from ltl_datagen.corpus import read_corpus
 from ltl_datagen.domains import CRAFT, SYMBOL
-from ltl_datagen.errors import LtlDatagenError
+from ltl_datagen.errors import GenerationError, LtlDatagenError
 from ltl_datagen.formula import parse
-from ltl_datagen.generate import GenerationConfig, make_corpus
+from ltl_datagen.generate import GenerationConfig, ShardStore, make_corpus, run_task
 from ltl_datagen.hardness import HardnessConfig, judge
 from ltl_datagen.mutation import overlap
 
@@ -171,3 +173,72 @@ def test_bad_options_are_clear_errors():
     with pytest.raises(LtlDatagenError, match="unknown domain"):
         GenerationConfig(domain="chess")
     assert np.isfinite(HardnessConfig().max_accept_ratio)
+
+
+def test_a_split_that_finds_nothing_is_an_error_not_an_empty_corpus(tmp_path):
+    # tiny batches: the split stops at max_tasks_per_split, long before the candidate budget
+    cfg = GenerationConfig(
+        n_train=2, n_test=0, train_sizes=(1, 1), batch_size=1, max_tasks_per_split=5
+    )
+    out = tmp_path / "c.parquet"
+    with pytest.raises(GenerationError, match=r"split train .* in 5 candidates \(5 tasks"):
+        make_corpus(cfg, out)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_the_candidate_budget_stops_a_hopeless_split(tmp_path, monkeypatch):
+    monkeypatch.setattr(generate, "MAX_CANDIDATES_WITHOUT_FORMULA", 40_000)
+    cfg = GenerationConfig(n_train=2, n_test=1, test_sizes=((1, 2),), batch_size=4096)
+    with pytest.raises(GenerationError, match=r"split test-1-2 .* 40,960 candidates \(10 tasks"):
+        make_corpus(cfg, tmp_path / "c.parquet")
+    assert list(tmp_path.iterdir()) == []  # the train shards cannot help a rerun: removed
+
+
+def test_wrong_shaped_shards_are_recomputed(tmp_path):
+    cfg = GenerationConfig(n_train=6, n_test=2, seed=2, batch_size=1024, test_sizes=((11, 12),))
+    make_corpus(cfg, tmp_path / "ref.parquet")
+    out = tmp_path / "out.parquet"
+    store = ShardStore(tmp_path / "out.parquet.parts", cfg, resume=False)
+    good = run_task(cfg, cfg.splits()[0], 0, 1)
+    row = pq.read_table(tmp_path / "ref.parquet").slice(0, 1).to_pylist()[0]
+    item = {k: v for k, v in row.items() if k not in ("id", "split", "pair_id", "mutant")}
+    del item["source_id"]
+    store.path("train", 0).write_text("{}")
+    store.path("train", 1).write_text(json.dumps({**good, "items": [{**item, "dfa_table": "x"}]}))
+    store.path("train", 2).write_text(json.dumps({**good, "task": 7}))
+    store.path("train", 3).write_text(json.dumps({**good, "task": 3, "stats": {"hard": "many"}}))
+    store.path("test-11-12", 0).write_text("[1, 2]")
+    make_corpus(cfg, out, resume=True)
+    assert _rows(out).equals(_rows(tmp_path / "ref.parquet"))
+
+
+def test_no_shard_folder_is_left_by_a_run_stopped_before_its_first_task(tmp_path):
+    def interrupt(**_):
+        raise KeyboardInterrupt
+
+    cfg = GenerationConfig(n_train=2, n_test=0, batch_size=256)
+    with pytest.raises(KeyboardInterrupt):
+        make_corpus(cfg, tmp_path / "c.parquet", progress=interrupt)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_an_unreachable_dask_scheduler_is_a_clear_error(tmp_path, monkeypatch):
+    pytest.importorskip("distributed")
+    monkeypatch.setattr(generate, "DASK_CONNECT_TIMEOUT_S", 1)
+    cfg = GenerationConfig(n_train=2, n_test=0)
+    with pytest.raises(LtlDatagenError, match=r"cannot reach dask scheduler tcp://127\.0\.0\.1:1"):
+        make_corpus(cfg, tmp_path / "c.parquet", backend="dask", scheduler="tcp://127.0.0.1:1")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_configs_no_formula_can_pass_are_refused_up_front():
+    with pytest.raises(GenerationError, match="every trace is a constant"):
+        GenerationConfig(hardness=HardnessConfig(horizon=1, max_accept_ratio=0.5))
+    with pytest.raises(GenerationError, match="smallest non-zero"):
+        # one trace of the 32 of length 1 is a ratio of 1/32
+        GenerationConfig(hardness=HardnessConfig(horizon=1, reject_constant=False))
+    with pytest.raises(LtlDatagenError, match="overlap"):
+        GenerationConfig(test_sizes=((1, 10), (10, 12)))
+    with pytest.raises(LtlDatagenError, match="seed"):
+        GenerationConfig(seed=-1)
+    GenerationConfig(hardness=HardnessConfig(horizon=1, reject_constant=False, max_accept_ratio=1))

@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 import click
+from click.core import ParameterSource
 
 from .errors import LtlDatagenError
 
@@ -20,6 +21,7 @@ def _size_range(text: str) -> tuple[int, int]:
 
 
 def _run(fn, *args, **kwargs):
+    """Call ``fn``; this package's errors become click's one-line ``Error: ...`` and exit 1."""
     try:
         return fn(*args, **kwargs)
     except LtlDatagenError as exc:
@@ -56,9 +58,9 @@ def main() -> None:
     "--output",
     type=click.Path(dir_okay=False, path_type=Path),
     default=None,
-    help="Corpus file [default: DOMAIN.parquet].",
+    help="Corpus file, ending in .parquet [default: DOMAIN.parquet].",
 )
-@click.option("--seed", type=int, default=0, show_default=True)
+@click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True)
 @click.option(
     "--horizon",
     type=click.IntRange(1, 31),
@@ -74,9 +76,11 @@ def main() -> None:
 )
 @click.option(
     "--test-sizes",
-    default="1-10,11-15,16-20",
+    multiple=True,
+    default=["1-10,11-15,16-20"],
     show_default=True,
-    help="Comma-separated element ranges of the out-of-domain test splits.",
+    help="Comma-separated element ranges of the out-of-domain test splits (repeat the option to "
+    "add more; ranges may not overlap).",
 )
 @click.option(
     "--size-prior",
@@ -146,13 +150,17 @@ def main() -> None:
     type=int,
     default=1,
     show_default=True,
-    help="Parallel workers (-1: all cores). Output does not depend on it.",
+    help="Parallel workers, or -1 for all cores (loky backend). Output does not depend on it.",
 )
 @click.option("--backend", type=click.Choice(["loky", "dask"]), default="loky", show_default=True)
 @click.option("--scheduler", default=None, help="Dask scheduler address for --backend dask.")
-@click.option("--resume", is_flag=True, help="Continue an interrupted run from its shards.")
+@click.option(
+    "--resume", is_flag=True, help="Continue an interrupted run from its shards (OUTPUT.parts)."
+)
 @click.option("--force", is_flag=True, help="Overwrite an existing output file.")
+@click.pass_context
 def make(
+    ctx: click.Context,
     domain,
     n_train,
     n_test,
@@ -184,8 +192,7 @@ def make(
     from .mutation import DiversityConfig
 
     output = output or Path(f"{domain}.parquet")
-    if output.exists() and not force and not resume:
-        raise click.ClickException(f"{output} exists; pass --force to overwrite it")
+    _check_make_options(ctx, output, domain, backend, resume, force)
     solvability = find_solvability(domain) if domain == "craft" else None
     if domain == "craft" and solvability is None:
         click.echo(
@@ -200,7 +207,9 @@ def make(
         n_test=n_test,
         seed=seed,
         train_sizes=_size_range(train_sizes),
-        test_sizes=tuple(_size_range(t) for t in test_sizes.split(",") if t.strip()),
+        test_sizes=tuple(
+            _size_range(t) for text in test_sizes for t in text.split(",") if t.strip()
+        ),
         size_prior=size_prior,
         hardness=HardnessConfig(
             horizon=horizon,
@@ -215,6 +224,12 @@ def make(
         craft_maps=craft_maps,
         solvability=solvability,
     )
+    if n_train % 2:
+        click.echo(
+            f"warning: --n {n_train} is odd: training formulas come in diversity pairs, so the "
+            "last one has no mutated partner",
+            err=True,
+        )
     progress = lambda **kw: tqdm(unit="formula", dynamic_ncols=True, **kw)
     try:
         stats = _run(
@@ -240,10 +255,42 @@ def make(
     for name, s in stats["splits"].items():
         if s.get("shortfall"):
             click.echo(
-                f"warning: split {name} is short ({s['formulas']} formulas): the filter "
-                f"rejected everything for {s['tasks']} tasks",
+                f"warning: split {name} is short: {s['formulas']} formulas after {s['tasks']} "
+                "tasks, the most one split may take",
                 err=True,
             )
+    train = stats["splits"]["train"]["formulas"]
+    if train < n_test:
+        click.echo(
+            f"warning: split test-in has {train} formulas, not {n_test}: it is drawn from the "
+            f"{train} training formulas",
+            err=True,
+        )
+
+
+def _check_make_options(
+    ctx: click.Context, output: Path, domain: str, backend: str, resume: bool, force: bool
+) -> None:
+    """Refuse what ``make`` would silently ignore or destroy, before any work starts."""
+    given = lambda name: ctx.get_parameter_source(name) not in (None, ParameterSource.DEFAULT)
+    if output.suffix.lower() != ".parquet":
+        raise click.ClickException(
+            f"output {output} does not end in .parquet; a corpus is a Parquet file"
+        )
+    if output.exists() and not force:
+        parts = output.with_name(output.name + ".parts")
+        if resume and not parts.exists():
+            raise click.ClickException(
+                f"nothing to resume: there is no {parts}, and {output} is already there; "
+                "pass --force to regenerate it"
+            )
+        raise click.ClickException(f"{output} exists; pass --force to overwrite it")
+    if domain != "craft" and given("craft_maps"):
+        raise click.ClickException("--craft-maps applies to --domain craft only")
+    if backend == "dask" and given("jobs"):
+        raise click.ClickException(
+            "-j/--jobs applies to --backend loky only (a dask cluster runs a task per worker)"
+        )
 
 
 @main.command()
@@ -255,7 +302,7 @@ def make(
     show_default=True,
     help="Formulas per split whose sampled traces probe the best blind agent.",
 )
-@click.option("--seed", type=int, default=0, show_default=True)
+@click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True)
 @click.option("--json", "as_json", is_flag=True, help="Print JSON instead of tables.")
 def stats(corpus, probe_formulas, seed, as_json) -> None:
     """Print the paper's statistics table and hardness figures of a corpus."""
@@ -265,7 +312,7 @@ def stats(corpus, probe_formulas, seed, as_json) -> None:
     from .stats import format_table, split_stats
 
     c = _run(read_corpus, corpus)
-    rows = [split_stats(c, s, probe_formulas, seed) for s in c.splits]
+    rows = _run(lambda: [split_stats(c, s, probe_formulas, seed) for s in c.splits])
     if as_json:
         click.echo(json.dumps({"corpus": str(corpus), "splits": [asdict(r) for r in rows]}))
         return
@@ -277,7 +324,7 @@ def stats(corpus, probe_formulas, seed, as_json) -> None:
         f"{hard.get('reject_constant', '?')}, solvability "
         f"{c.meta.get('stats', {}).get('solvability', 'n/a')}"
     )
-    click.echo(format_table(rows, c.domain.propositions))
+    click.echo(format_table(rows, c.domain.propositions) if rows else "no formulas to tabulate")
 
 
 @main.command()
@@ -292,10 +339,15 @@ def stats(corpus, probe_formulas, seed, as_json) -> None:
     "--domain",
     type=click.Choice(["symbol", "craft"]),
     default=None,
-    help="Count over this domain's alphabet [default: the formula's propositions, or "
-    "symbol if they all belong to it].",
+    help="Count over this domain's alphabet [default: the corpus's domain; else symbol or craft "
+    "if the formula's propositions all belong to it, else the formula's own propositions].",
 )
-@click.option("--horizon", type=click.IntRange(1, 200), default=15, show_default=True)
+@click.option(
+    "--horizon",
+    type=click.IntRange(1, 200),
+    default=None,
+    help="Trace length of the count [default: the corpus's horizon, else 15].",
+)
 def show(formula, corpus, domain, horizon) -> None:
     """Print a formula's parse tree, canonical form, DFA and exact accepted count."""
     from .show import describe

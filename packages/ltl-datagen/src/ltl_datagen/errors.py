@@ -32,3 +32,13 @@ class UnknownPropositionError(LtlDatagenError, ValueError):
 
 class CorpusError(LtlDatagenError):
     """A corpus file is missing, corrupt, foreign, or of an unsupported schema version."""
+
+
+class GenerationError(LtlDatagenError):
+    """The generation options cannot produce the corpus asked for.
+
+    Raised before any work for settings that are provably impossible (e.g. a horizon of 1 with the
+    constant-sequence filter), and during generation when a split finds no formula at all after
+    far more candidates than a working setting ever needs, so that a hopeless run stops in seconds
+    instead of running for an hour and writing an empty corpus.
+    """

@@ -8,8 +8,9 @@ chain, operands sorted by their printed form (Spot's own order depends on proces
 network sees and the automaton the reward uses come from one object and cannot disagree (the
 authors' code disagreed on ~46% of formulas, original-code.md section 3).
 
-Printing uses Spot's syntax, parenthesising every binary sub-formula, so any printed formula can be
-pasted into Spot's tools and parses back to the same tree.
+Printing uses Spot's syntax, parenthesising every binary sub-formula and quoting proposition names
+the way Spot prints them (``"a b"``, ``"a-b"``), so any printed formula can be pasted into Spot's
+tools and parses back to the same tree.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ from __future__ import annotations
 import re
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -83,6 +85,14 @@ _SPOT_KIND_TO_OP = {
     "ff": "false",
 }
 _NARY = {"&", "|"}
+
+#: Deepest parse tree :func:`parse` accepts. Why a limit: printing, the Spot conversion and
+#: ``depth`` recurse once per level of the tree, two or three Python frames each, and Python's
+#: default limit of 1,000 frames was hit from about 330 nested operators (a RecursionError
+#: traceback). 200 levels leave room for the callers' frames; a chain of ``n`` operands of ``&``
+#: or ``|`` counts as ``n - 1`` levels, as it becomes a left-deep chain. Generated formulas have
+#: at most 30 elements.
+MAX_DEPTH = 200
 _CARET = re.compile(r">>> (?P<text>.*)\n(?P<pad> *)\^+\n(?P<msg>[^\n]+)")
 
 
@@ -159,7 +169,7 @@ class Formula:
     # ----------------------------------------------------------------- printing
     def __str__(self) -> str:
         if self.is_ap:
-            return self.name  # type: ignore[return-value]
+            return _ap_text(self.name)  # type: ignore[arg-type]
         if self.op in ("true", "false"):
             return self.op
         if len(self.children) == 1:
@@ -196,7 +206,8 @@ class Formula:
         if op == "X":
             return F.X(kids[0])
         if op == "X[!]":
-            return F.strong_X(kids[0])
+            # Spot 2.13's Python binding has no strong_X constructor and no op_strong_X constant
+            return F.unop(_strong_x_kind(), kids[0])
         if op == "F":
             return F.F(kids[0])
         if op == "G":
@@ -216,7 +227,13 @@ class Formula:
         """Spot's parse as a binary tree (n-ary ``&``/``|`` become sorted left-deep chains)."""
         kind = f.kindstr()
         if kind == "ap":
-            return Formula("ap", (), f.ap_name())
+            name = f.ap_name()
+            if name in ARITY:
+                # tree_ops, node vocabularies and the networks name nodes by label alone
+                raise UnsupportedFormulaError(
+                    f"proposition {_ap_text(name)} has the name of an operator; rename it"
+                )
+            return Formula("ap", (), name)
         op = _SPOT_KIND_TO_OP.get(kind)
         if op is None:
             raise UnsupportedFormulaError(
@@ -289,6 +306,43 @@ class Formula:
         return kinds, children
 
 
+@lru_cache(maxsize=4096)
+def _ap_text(name: str) -> str:
+    """A proposition as Spot prints it: bare if Spot reads it back bare, else double-quoted."""
+    import spot
+
+    return str(spot.formula.ap(name))
+
+
+@lru_cache(maxsize=1)
+def _strong_x_kind() -> int:
+    import spot
+
+    return spot.formula("X[!] p").kind()
+
+
+def _spot_depth(f) -> int:
+    """An upper bound on the depth of ``Formula.from_spot(f)``, computed without recursion.
+
+    Exact except for n-ary ``&``/``|``, counted as their longest possible left-deep chain.
+    """
+    memo: dict[int, int] = {}
+    stack = [f]
+    while stack:
+        g = stack[-1]
+        if g.id() in memo:
+            stack.pop()
+            continue
+        kids = list(g)
+        pending = [c for c in kids if c.id() not in memo]
+        if pending:
+            stack.extend(pending)
+            continue
+        stack.pop()
+        memo[g.id()] = max(memo[c.id()] for c in kids) + max(1, len(kids) - 1) if kids else 0
+    return memo[f.id()]
+
+
 def _chain_operands(f: Formula, op: str) -> list[Formula]:
     out: list[Formula] = []
     stack = [f]
@@ -347,6 +401,12 @@ def parse(text: str, domain: Domain | None = None) -> Formula:
         raise UnsupportedFormulaError(
             f"formula {text!r} is not plain LTL (SERE/PSL operators are not supported)"
         )
+    depth = _spot_depth(f)
+    if depth > MAX_DEPTH:
+        raise UnsupportedFormulaError(
+            f"formula {_clip(text)!r} has a parse tree {depth} levels deep (n operands of & "
+            f"or | count as n - 1 levels); at most {MAX_DEPTH} are supported"
+        )
     tree = Formula.from_spot(f)
     if domain is not None:
         unknown = sorted(tree.propositions() - set(domain.propositions))
@@ -356,3 +416,8 @@ def parse(text: str, domain: Domain | None = None) -> Formula:
                 f"{domain.name} domain ({', '.join(domain.propositions)})"
             )
     return tree
+
+
+def _clip(text: str, width: int = 60) -> str:
+    """``text`` shortened for a one-line message."""
+    return text if len(text) <= width else text[: width - 3] + "..."

@@ -32,11 +32,12 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pyarrow as pa
 
 from .bitparallel import batch_constant_accepted
-from .corpus import FormulaRecord, write_corpus
+from .corpus import SCHEMA, FormulaRecord, write_corpus
 from .domains import Domain, get_domain
-from .errors import LtlDatagenError
+from .errors import GenerationError, LtlDatagenError
 from .files import atomic_write_text
 from .formula import Formula
 from .hardness import HardnessConfig, Verdict, judge
@@ -44,6 +45,27 @@ from .mutation import DiversityConfig, find_partner
 from .trees import sample_trees, tree_counts
 
 SOLVABILITY_GROUP = "ltl_datagen.solvability"
+
+#: Largest formula (operators + propositions) a size range may ask for. Why a bound at all: Spot's
+#: translation is exponential in the worst case and random formulas start to hit it past about 30
+#: elements. Measured on the 2-core development machine, one 8,192-candidate Symbol task takes
+#: about 2 s at 26-30 elements, 49 s at 36-40 and over 150 s at 41-50; a 256-candidate task at
+#: 81-100 did not finish in 100 s. The paper's largest test formulas have 20 elements.
+MAX_ELEMENTS = 30
+
+#: A split that has not accepted a single formula after this many candidates gives up with a
+#: :class:`GenerationError`. Why this number: working settings need about 2,700 candidates per
+#: formula with the defaults and 26,000 with the paper's 1e-6 ratio on test-1-10 (the most
+#: measured, README "Measured figures"); 2,000,000 is 75 times that, so a working setting stops
+#: here with probability below e^-75, while a hopeless one (``--train-sizes 1-1``, a size range no
+#: formula of which passes the filter) stops after 245 tasks of 8,192 candidates, seconds, instead
+#: of running through ``max_tasks_per_split`` tasks (about 45 minutes) to an empty corpus.
+MAX_CANDIDATES_WITHOUT_FORMULA = 2_000_000
+
+#: Counters of a task that are not reasons for rejecting a candidate (see :func:`_top_rejections`).
+_NOT_REJECTIONS = frozenset(
+    {"candidates", "spot_calls", "cached_rejections", "hard", "mutants", "not_diverse"}
+)
 
 
 @dataclass(frozen=True)
@@ -82,11 +104,19 @@ class GenerationConfig:
         for lo, hi in (self.train_sizes, *self.test_sizes):
             if not 1 <= lo <= hi:
                 raise LtlDatagenError(f"size range {lo}-{hi} is empty or starts below 1")
+            if hi > MAX_ELEMENTS:
+                raise LtlDatagenError(
+                    f"size range {lo}-{hi} goes above {MAX_ELEMENTS} elements, the largest this "
+                    "generator supports (Spot's translation time explodes on larger formulas)"
+                )
+        _check_disjoint(self.test_sizes)
         if self.n_train < 0 or self.n_test < 0:
             raise LtlDatagenError("set sizes must be non-negative")
         if self.batch_size < 1:
             raise LtlDatagenError("batch size must be positive")
-        get_domain(self.domain)
+        if not isinstance(self.seed, int) or self.seed < 0:
+            raise LtlDatagenError(f"seed must be a non-negative integer, not {self.seed!r}")
+        _check_feasible(self.hardness, get_domain(self.domain))
 
     def to_dict(self) -> dict[str, Any]:
         d = asdict(self)
@@ -101,6 +131,67 @@ class GenerationConfig:
         specs = [SplitSpec("train", self.train_sizes, self.n_train, pairs=True)]
         specs += [SplitSpec(f"test-{lo}-{hi}", (lo, hi), self.n_test) for lo, hi in self.test_sizes]
         return specs
+
+
+def _check_disjoint(ranges: tuple[tuple[int, int], ...]) -> None:
+    """Out-of-domain test ranges must not repeat or overlap.
+
+    A repeated range would give two splits one name and one set of shard files (the second
+    silently replacing the first); overlapping ones would measure the same sizes twice.
+    """
+    ordered = sorted(ranges)
+    for (lo1, hi1), (lo2, hi2) in itertools.pairwise(ordered):
+        if (lo1, hi1) == (lo2, hi2):
+            raise LtlDatagenError(f"test size range {lo1}-{hi1} is given twice")
+        if lo2 <= hi1:
+            raise LtlDatagenError(
+                f"test size ranges {lo1}-{hi1} and {lo2}-{hi2} overlap; each out-of-domain "
+                "split needs sizes of its own"
+            )
+
+
+def _check_feasible(hard: HardnessConfig, domain: Domain) -> None:
+    """Refuse hardness settings that no formula can pass, before any work is done."""
+    if not 1 <= hard.horizon <= 31:
+        raise LtlDatagenError(f"horizon must be in 1..31, not {hard.horizon}")
+    if not 0 <= hard.max_accept_ratio <= 1:  # also refuses nan
+        raise LtlDatagenError(
+            f"max accept ratio must be in [0, 1], not {hard.max_accept_ratio}"
+        )
+    bits = domain.k * hard.horizon
+    if hard.max_accept_ratio < 2.0**-bits:
+        # An accepted formula accepts at least one of the 2**bits traces.
+        raise GenerationError(
+            f"--max-accept-ratio {hard.max_accept_ratio:g} is below the smallest non-zero "
+            f"acceptance ratio at horizon {hard.horizon} over {domain.k} propositions "
+            f"(1/2^{bits} = {2.0**-bits:.3g}): no formula can pass"
+        )
+    if hard.reject_constant and hard.horizon == 1:
+        raise GenerationError(
+            "with --horizon 1 every trace is a constant sequence, so the constant-sequence "
+            "filter rejects every formula: raise --horizon or pass --allow-constant"
+        )
+    if hard.reject_two_piece and hard.horizon <= 2:
+        raise GenerationError(
+            f"with --horizon {hard.horizon} every trace is a two-piece sequence, so "
+            "--reject-two-piece rejects every formula: raise --horizon or pass --allow-two-piece"
+        )
+
+
+def _top_rejections(stats: Counter, n: int = 3) -> str:
+    reasons = Counter({k: v for k, v in stats.items() if k not in _NOT_REJECTIONS and v})
+    reasons["rejected: constant sequence accepted"] += reasons.pop("constant_rejected", 0)
+    return ", ".join(f"{k.removeprefix('rejected: ')} {v:,}" for k, v in reasons.most_common(n))
+
+
+def _hopeless(spec: SplitSpec, stats: Counter, tasks: int) -> GenerationError:
+    lo, hi = spec.size_range
+    return GenerationError(
+        f"split {spec.name} ({lo}-{hi} elements): no formula passed the filters in "
+        f"{stats['candidates']:,} candidates ({tasks:,} tasks; {_top_rejections(stats)}); "
+        "these options cannot make it: widen the size range or relax the filter "
+        "(--max-accept-ratio, --allow-constant, a longer --horizon)"
+    )
 
 
 def find_solvability(domain: str) -> str | None:
@@ -246,7 +337,12 @@ def _row(v: Verdict) -> dict[str, Any]:
 
 # ----------------------------------------------------------------------------- shards
 class ShardStore:
-    """Finished tasks on disk, so an interrupted run resumes where it stopped."""
+    """Finished tasks on disk, so an interrupted run resumes where it stopped.
+
+    The folder is created only once the run's options have been checked and its workers are up
+    (see :func:`make_corpus`), so a command that fails at the start leaves nothing behind that
+    would block the next one.
+    """
 
     def __init__(self, root: Path, config: GenerationConfig, resume: bool) -> None:
         self.root = root
@@ -261,34 +357,80 @@ class ShardStore:
                 old = json.loads(manifest.read_text())
             except (OSError, json.JSONDecodeError):
                 raise LtlDatagenError(f"{root}: missing or unreadable manifest.json") from None
-            if old.get("fingerprint") != config.fingerprint():
+            if not isinstance(old, dict) or old.get("fingerprint") != config.fingerprint():
                 raise LtlDatagenError(
                     f"{root} was written with other options than this run; rerun with the "
                     "original options or delete the folder"
                 )
         else:
-            root.mkdir(parents=True)
-            atomic_write_text(
-                manifest,
-                json.dumps(
-                    {"fingerprint": config.fingerprint(), "config": config.to_dict()}, indent=1
-                ),
-            )
+            try:
+                root.mkdir(parents=True)
+                atomic_write_text(
+                    manifest,
+                    json.dumps(
+                        {"fingerprint": config.fingerprint(), "config": config.to_dict()}, indent=1
+                    ),
+                )
+            except OSError as exc:
+                shutil.rmtree(root, ignore_errors=True)
+                raise LtlDatagenError(
+                    f"cannot create the shard folder {root}: {exc.strerror or exc}"
+                ) from None
 
     def path(self, split: str, task: int) -> Path:
         return self.root / f"{split}-{task:06d}.json"
 
     def load(self, split: str, task: int) -> dict | None:
+        """A finished task, or None if it must be (re)computed.
+
+        A shard that does not decode, or decodes to something other than a task result of this
+        task (hand-edited, or from a foreign tool), is recomputed: tasks are deterministic, so
+        this gives exactly what the shard should have held.
+        """
         p = self.path(split, task)
         if not p.exists():
             return None
         try:
-            return json.loads(p.read_text())
-        except json.JSONDecodeError:
-            return None  # a torn write cannot happen (atomic), but recompute rather than fail
+            result = json.loads(p.read_text())
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+            return None
+        return result if _is_task_result(result, task) else None
 
     def save(self, split: str, result: dict) -> None:
         atomic_write_text(self.path(split, result["task"]), json.dumps(result))
+
+    def discard_if_empty(self) -> None:
+        """Remove the folder if no task has finished: there is nothing in it to resume."""
+        if self.root.is_dir() and not any(self.root.glob("*-[0-9]*.json")):
+            shutil.rmtree(self.root, ignore_errors=True)
+
+
+#: Keys and types of the parts of a task result (what :func:`run_task` returns).
+_RESULT_PARTS = {"task": int, "items": list, "stats": dict, "timing": dict}
+_ITEM_SCHEMA = pa.schema(
+    [f for f in SCHEMA if f.name not in ("id", "split", "pair_id", "mutant", "source_id")]
+)
+
+
+def _is_task_result(result: Any, task: int) -> bool:
+    """Whether a decoded shard has the shape of task ``task``'s result, rows in the schema."""
+    if not isinstance(result, dict) or result.keys() != _RESULT_PARTS.keys():
+        return False
+    if any(not isinstance(result[k], t) for k, t in _RESULT_PARTS.items()):
+        return False
+    items = result["items"]
+    if result["task"] != task or any(
+        not isinstance(i, dict) or i.keys() != set(_ITEM_SCHEMA.names) for i in items
+    ):
+        return False
+    if not all(isinstance(v, (int, float)) for v in (*result["stats"].values(),
+                                                       *result["timing"].values())):
+        return False
+    try:
+        pa.Table.from_pylist(items, schema=_ITEM_SCHEMA)
+    except (pa.ArrowException, TypeError, ValueError):
+        return False
+    return True
 
 
 def _return_shard(result: dict) -> dict:
@@ -399,9 +541,14 @@ def generate_split(
             if len(rows) >= spec.target or tasks >= config.max_tasks_per_split:
                 stream.close()
                 break
+            if not rows and stats["candidates"] >= MAX_CANDIDATES_WITHOUT_FORMULA:
+                stream.close()
+                raise _hopeless(spec, stats, tasks)
     finally:
         if bar is not None:
             bar.close()
+    if not rows:  # a split asked for stopped at max_tasks_per_split with nothing (tiny batches)
+        raise _hopeless(spec, stats, tasks)
     return SplitResult(rows, stats, timing, tasks, time.perf_counter() - start)
 
 
@@ -423,51 +570,104 @@ def make_corpus(
     progress: Callable[..., Any] | None = None,
     work_dir: Path | None = None,
 ) -> dict[str, Any]:
-    """Generate every split and write the corpus atomically; returns the statistics written."""
-    from joblib import Parallel, parallel_config
+    """Generate every split and write the corpus atomically; returns the statistics written.
 
-    if jobs == 0:
-        raise LtlDatagenError("jobs must be a number of workers (1, 2, ...) or -1 for all cores")
+    Everything that can fail at the start (options, the dask scheduler, the output folder) is
+    checked before the shard folder ``<output>.parts`` is made. If the run then fails, the folder
+    is kept for ``--resume`` when it holds finished tasks, and removed when it holds none or when
+    the options proved unable to fill a split (a rerun with them would fail the same way).
+    """
+    if jobs == 0 or jobs < -1:
+        raise LtlDatagenError(
+            f"jobs must be a number of workers (1, 2, ...) or -1 for all cores, not {jobs}"
+        )
     domain = get_domain(config.domain)
-    store = ShardStore(work_dir or output.with_name(output.name + ".parts"), config, resume)
-    client = None
-    if backend == "dask":
-        if not scheduler:
-            raise LtlDatagenError("--backend dask needs --scheduler ADDRESS (e.g. tcp://host:8786)")
-        try:
-            from distributed import Client
-        except ImportError:
-            raise LtlDatagenError(
-                "the dask backend needs dask.distributed: pip install 'ltl-datagen[dask]'"
-            ) from None
-        client = Client(scheduler)
-    elif backend != "loky":
-        raise LtlDatagenError(f"unknown backend {backend!r}; choose 'loky' or 'dask'")
-    start = time.perf_counter()
-    seen: set[str] = set()
-    results: dict[str, SplitResult] = {}
+    client = _connect(backend, scheduler)
     try:
-        with parallel_config(backend=backend, n_jobs=jobs if backend == "loky" else -1):
-            specs = config.splits()
-            train_skeletons: set[str] = set()
-            for index, spec in enumerate(specs):
-                # A fresh Parallel per split: a reused one can hand a split results of tasks
-                # cancelled at the end of the previous split (seen with joblib 1.6 generators).
-                parallel = Parallel(return_as="generator", pre_dispatch="2*n_jobs")
-                results[spec.name] = generate_split(
-                    parallel, config, spec, index, store, seen, train_skeletons, progress
-                )
-                if spec.name == "train":
-                    train_skeletons = {r["skeleton"] for r in results["train"].rows}
+        store = ShardStore(work_dir or output.with_name(output.name + ".parts"), config, resume)
+        start = time.perf_counter()
+        try:
+            results = _generate(config, store, jobs, backend, progress)
+        except GenerationError:
+            shutil.rmtree(store.root, ignore_errors=True)
+            raise
+        except BaseException:
+            store.discard_if_empty()
+            raise
     finally:
         if client is not None:
             client.close()
     rows = _assemble(config, results)
     stats = _stats(config, results, time.perf_counter() - start, jobs, backend)
     params = config.to_dict()
-    write_corpus(output, rows, domain, config.hardness.horizon, params=params, stats=stats)
+    try:
+        write_corpus(output, rows, domain, config.hardness.horizon, params=params, stats=stats)
+    except OSError as exc:
+        raise LtlDatagenError(
+            f"cannot write {output}: {exc.strerror or exc}; the finished tasks are kept in "
+            f"{store.root}: rerun with --resume"
+        ) from None
     shutil.rmtree(store.root, ignore_errors=True)
     return stats
+
+
+#: Seconds to wait for a dask scheduler before giving up with a clear error.
+DASK_CONNECT_TIMEOUT_S = 20
+
+
+def _connect(backend: str, scheduler: str | None):
+    """The dask client for ``backend == "dask"`` (None for loky), or a one-line error."""
+    if backend == "loky":
+        if scheduler:
+            raise LtlDatagenError("--scheduler applies to --backend dask only")
+        return None
+    if backend != "dask":
+        raise LtlDatagenError(f"unknown backend {backend!r}; choose 'loky' or 'dask'")
+    if not scheduler:
+        raise LtlDatagenError("--backend dask needs --scheduler ADDRESS (e.g. tcp://host:8786)")
+    try:
+        from distributed import Client
+    except ImportError:
+        raise LtlDatagenError(
+            "the dask backend needs dask.distributed: pip install 'ltl-datagen[dask]'"
+        ) from None
+    try:
+        return Client(scheduler, timeout=f"{DASK_CONNECT_TIMEOUT_S}s")
+    except (OSError, ValueError, TimeoutError) as exc:
+        raise LtlDatagenError(
+            f"cannot reach dask scheduler {scheduler}: {_first_line(exc)}"
+        ) from None
+
+
+def _first_line(exc: BaseException) -> str:
+    lines = str(exc).strip().splitlines()
+    return lines[0] if lines else type(exc).__name__
+
+
+def _generate(
+    config: GenerationConfig,
+    store: ShardStore,
+    jobs: int,
+    backend: str,
+    progress: Callable[..., Any] | None,
+) -> dict[str, SplitResult]:
+    """Every split in order, each from its own ordered task stream."""
+    from joblib import Parallel, parallel_config
+
+    seen: set[str] = set()
+    results: dict[str, SplitResult] = {}
+    with parallel_config(backend=backend, n_jobs=jobs if backend == "loky" else -1):
+        train_skeletons: set[str] = set()
+        for index, spec in enumerate(config.splits()):
+            # A fresh Parallel per split: a reused one can hand a split results of tasks
+            # cancelled at the end of the previous split (seen with joblib 1.6 generators).
+            parallel = Parallel(return_as="generator", pre_dispatch="2*n_jobs")
+            results[spec.name] = generate_split(
+                parallel, config, spec, index, store, seen, train_skeletons, progress
+            )
+            if spec.name == "train":
+                train_skeletons = {r["skeleton"] for r in results["train"].rows}
+    return results
 
 
 def _assemble(config: GenerationConfig, results: dict[str, SplitResult]) -> list[dict]:

@@ -12,13 +12,22 @@ from .domains import CRAFT, SYMBOL, Domain
 from .errors import LtlDatagenError
 from .formula import Formula, parse
 
+#: Horizon of the count when neither ``--horizon`` nor a corpus gives one (the corpora's default).
+DEFAULT_HORIZON = 15
+
+#: Most distinct propositions a formula given on the command line may name. Why: its DFA, its
+#: guards (one Boolean minimisation per transition) and the count run over all ``2**n``
+#: valuations; 9 (the Craft alphabet) takes about 2 s, 10 took 9 s and 315 MB, 12 did not finish
+#: in a minute.
+MAX_SHOW_PROPOSITIONS = 9
+
 
 def render_tree(f: Formula) -> str:
     """The parse tree drawn with box characters, one node per line."""
     lines: list[str] = []
 
     def visit(n: Formula, prefix: str, last: bool, root: bool) -> None:
-        label = n.name if n.is_ap else n.op
+        label = str(n) if n.is_ap else n.op
         lines.append(label if root else f"{prefix}{'└── ' if last else '├── '}{label}")
         child_prefix = "" if root else prefix + ("    " if last else "│   ")
         for i, c in enumerate(n.children):
@@ -80,8 +89,15 @@ def _pick_domain(f: Formula, name: str | None) -> Domain:
     return Domain("formula", tuple(sorted(props)), (), ())
 
 
-def describe(text: str, corpus: Path | None, domain: str | None, horizon: int) -> str:
-    """Everything ``ltl-datagen show`` prints."""
+def describe(
+    text: str, corpus: Path | None, domain: str | None, horizon: int | None = None
+) -> str:
+    """Everything ``ltl-datagen show`` prints.
+
+    With ``corpus``, ``text`` is a row id and the corpus fixes the domain (``domain``, if given,
+    must agree, since counting a Craft formula over the Symbol alphabet means nothing);
+    ``horizon`` may differ from the corpus's, to see the same formula counted at another length.
+    """
     header = []
     if corpus is not None:
         from .corpus import read_corpus
@@ -93,13 +109,32 @@ def describe(text: str, corpus: Path | None, domain: str | None, horizon: int) -
                 f"with --corpus, FORMULA must be a row id, not {text!r}"
             ) from None
         c = read_corpus(corpus)
+        if domain is not None and domain != c.domain.name:
+            raise LtlDatagenError(
+                f"--domain {domain} does not apply: {corpus} is a {c.domain.name} corpus"
+            )
         rec = c.find(row_id)
-        f, dom, horizon = rec.formula, c.domain, c.horizon
+        f, dom = rec.formula, c.domain
         header.append(f"row {row_id} of {corpus} (split {rec.split})")
+        if horizon is not None and horizon != c.horizon:
+            header.append(f"counted at horizon {horizon}; the corpus uses {c.horizon}")
+        horizon = horizon or c.horizon
     else:
         dom_obj = None if domain is None else {"symbol": SYMBOL, "craft": CRAFT}[domain]
         f = parse(text, dom_obj)
+        n_props = len(f.propositions())
+        if n_props > MAX_SHOW_PROPOSITIONS:
+            raise LtlDatagenError(
+                f"formula names {n_props} propositions; show handles at most "
+                f"{MAX_SHOW_PROPOSITIONS} (its automaton and count grow as 2^propositions)"
+            )
         dom = _pick_domain(f, domain)
+        if dom.name not in ("symbol", "craft"):
+            header.append(
+                "note: not every proposition is in the symbol or the craft domain, so the count "
+                f"is over the formula's own propositions ({', '.join(map(_ap, dom.propositions))})"
+            )
+        horizon = horizon or DEFAULT_HORIZON
     dfa = compile_formula(f, domain_propositions(f, dom))
     count = accepted_count(dfa, horizon, dom.k)
     total = 1 << (dom.k * horizon)
@@ -121,3 +156,7 @@ def describe(text: str, corpus: Path | None, domain: str | None, horizon: int) -
         f"acceptance ratio: {acceptance_ratio(count, horizon, dom.k):.6g}",
     ]
     return "\n".join(out)
+
+
+def _ap(name: str) -> str:
+    return str(Formula("ap", (), name))
