@@ -1,13 +1,15 @@
 """Corpus files: round trip, and every kind of bad file is a clear one-line CorpusError."""
 
 import json
+import re
+import time
 
 import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 
 from ltl_datagen.corpus import META_KEY, read_corpus, write_corpus, write_formula_list
-from ltl_datagen.domains import SYMBOL
+from ltl_datagen.domains import CRAFT, SYMBOL
 from ltl_datagen.errors import CorpusError
 
 FORMULAS = {"train": ["G(a -> X b) & F c", "a U b"], "test-1-10": ["G !a & F b"]}
@@ -106,3 +108,86 @@ def test_failed_write_leaves_the_existing_file_untouched(corpus_file):
         write_corpus(corpus_file, [{"id": "not an int"}], SYMBOL, 15, {}, {})
     assert corpus_file.read_bytes() == before
     assert sorted(p.name for p in corpus_file.parent.iterdir()) == ["c.parquet"]
+
+
+def _damaged(corpus_file, tmp_path, row=0, meta=None, **cells):
+    """A copy of the corpus with some cells of one row (and metadata keys) replaced."""
+    table = pq.read_table(corpus_file)
+    old = json.loads(table.schema.metadata[META_KEY])
+    rows = table.to_pylist()
+    rows[row].update(cells)
+    p = tmp_path / "damaged.parquet"
+    _rewrite(p, pa.Table.from_pylist(rows, schema=table.schema), {**old, **(meta or {})})
+    return p
+
+
+@pytest.mark.parametrize(
+    ("meta", "message"),
+    [
+        ({"horizon": "abc"}, "horizon 'abc' is not a positive integer"),
+        ({"horizon": 0}, "horizon 0 is not a positive integer"),
+        ({"horizon": True}, "horizon True is not a positive integer"),
+        ({"propositions": ["a", "b"]}, "propositions ['a', 'b'] are not those of the symbol"),
+        (
+            {"domain": "craft", "propositions": list(CRAFT.propositions)},
+            "column 'dfa_props', row 0 (id 0)",
+        ),
+    ],
+)
+def test_bad_metadata_values(corpus_file, tmp_path, meta, message):
+    with pytest.raises(CorpusError, match=re.escape(message)) as e:
+        read_corpus(_damaged(corpus_file, tmp_path, meta=meta))
+    _one_line(e)
+
+
+# row 1 is "a U b": ops [U, a, b], DFA over (a, b) with 3 states
+@pytest.mark.parametrize(
+    ("cells", "message"),
+    [
+        ({"id": 0}, "column 'id', row 1 (id 0): this id is also used by an earlier row"),
+        ({"dfa_table": [0, 1, 2]}, "'dfa_table', row 1 (id 1): 3 entries, expected dfa_states x"),
+        ({"dfa_props": ["a", "b", "c"]}, "'dfa_table', row 1 (id 1): 12 entries, expected"),
+        ({"dfa_props": ["b", "a"]}, "'dfa_props', row 1 (id 1): ['b', 'a'] are not distinct"),
+        ({"dfa_props": ["a", "zz"]}, "'dfa_props', row 1"),
+        ({"dfa_table": [0, 1, 2, 3] * 3}, "'dfa_table', row 1 (id 1): an entry is not a state"),
+        ({"dfa_accepting": [True]}, "'dfa_accepting', row 1 (id 1): 1 flags for 3 states"),
+        ({"dfa_states": 0, "dfa_table": [], "dfa_accepting": []}, "0 states"),
+        ({"accepted_count": "xyz"}, "'accepted_count', row 1 (id 1): 'xyz' is not a decimal"),
+        ({"accepted_count": "-5"}, "'-5' is not a decimal integer"),
+        ({"accept_ratio": float("nan")}, "'accept_ratio', row 1 (id 1): nan is not in [0, 1]"),
+        ({"tree_left": [0, -1, -1]}, "'tree_left', row 1 (id 1): a left child is not the next"),
+        ({"tree_right": [1, -1, -1]}, "'tree_right', row 1 (id 1): a right child is not a later"),
+        ({"tree_right": [2, 2, -1]}, "'tree_right', row 1 (id 1): a right child"),
+        ({"tree_ops": ["U", "a", "zz"]}, "'tree_ops', row 1 (id 1): a label of ['U', 'a', 'zz']"),
+        ({"tree_ops": ["U", "a", "F"]}, "'tree_left', row 1"),
+        ({"tree_left": [1, -1]}, "'tree_left', row 1 (id 1): 2 entries for 3 tree_ops"),
+        ({"elements": 4}, "'elements', row 1 (id 1): 4, but the tree has 3 nodes"),
+        ({"depth": 3}, "'depth', row 1 (id 1): 3, but the tree is 1 deep"),
+        ({"tree_left": [1, None, -1]}, "column 'tree_left' has missing values"),
+    ],
+)
+def test_bad_row_values_name_the_file_column_and_row(corpus_file, tmp_path, cells, message):
+    with pytest.raises(CorpusError, match=re.escape(message)) as e:
+        read_corpus(_damaged(corpus_file, tmp_path, row=1, **cells))
+    assert str(e.value).startswith(str(tmp_path / "damaged.parquet"))
+    _one_line(e)
+
+
+def test_a_node_with_two_parents_is_refused(tmp_path):
+    path = tmp_path / "c.parquet"
+    write_formula_list(path, {"train": ["!a & F b"]}, SYMBOL)  # [&, !, a, F, b]
+    read_corpus(path)
+    with pytest.raises(CorpusError, match=r"'tree_right', row 0 .* no parent or two"):
+        read_corpus(_damaged(path, tmp_path, tree_ops=["&", "!", "a", "a", "b"],
+                             tree_left=[1, 2, -1, -1, -1], tree_right=[2, -1, -1, -1, -1]))
+
+
+def test_validation_is_vectorised_over_large_corpora(corpus_file, tmp_path):
+    table = pq.read_table(corpus_file)
+    big = pa.concat_tables([table] * 40_000)
+    big = big.set_column(0, "id", pa.array(range(big.num_rows), pa.int64()))
+    path = tmp_path / "big.parquet"
+    _rewrite(path, big, json.loads(table.schema.metadata[META_KEY]))
+    start = time.perf_counter()
+    assert len(read_corpus(path)) == 120_000
+    assert time.perf_counter() - start < 5

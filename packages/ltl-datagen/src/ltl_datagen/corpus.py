@@ -33,20 +33,21 @@ File metadata key ``ltl_datagen`` holds JSON: ``schema_version``, ``domain``, ``
 from __future__ import annotations
 
 import json
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pyarrow as pa
+import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
 from .automaton import DFA
 from .domains import Domain, get_domain
 from .errors import CorpusError, LtlDatagenError
 from .files import atomic_write
-from .formula import ARITY, Formula
+from .formula import ARITY, MAX_DEPTH, OPERATORS, Formula
 
 SCHEMA_VERSION = 1
 META_KEY = b"ltl_datagen"
@@ -264,9 +265,17 @@ def read_corpus(path: str | Path) -> Corpus:
         if key not in meta:
             raise CorpusError(f"{path}: corpus metadata lacks {key!r}")
     try:
-        get_domain(meta["domain"])
+        domain = get_domain(meta["domain"])
     except LtlDatagenError as exc:
         raise CorpusError(f"{path}: {exc}") from None
+    horizon = meta["horizon"]
+    if not isinstance(horizon, int) or isinstance(horizon, bool) or horizon < 1:
+        raise CorpusError(f"{path}: corpus metadata horizon {horizon!r} is not a positive integer")
+    if meta.get("propositions", list(domain.propositions)) != list(domain.propositions):
+        raise CorpusError(
+            f"{path}: corpus metadata propositions {meta['propositions']!r} are not those of the "
+            f"{domain.name} domain ({', '.join(domain.propositions)})"
+        )
     for f in SCHEMA:
         if f.name not in schema.names:
             raise CorpusError(f"{path}: column {f.name!r} is missing")
@@ -279,9 +288,172 @@ def read_corpus(path: str | Path) -> Corpus:
     except (pa.ArrowException, OSError) as exc:
         raise CorpusError(f"{path} is corrupt: {_first_line(exc)}") from None
     for name in SCHEMA.names:
-        if table.column(name).null_count:
+        column = table.column(name)
+        if column.null_count or (
+            pa.types.is_list(column.type) and _values(column).null_count
+        ):
             raise CorpusError(f"{path}: column {name!r} has missing values")
+    _check_rows(table, domain, path)
     return Corpus(table, meta, path)
+
+
+def _values(column: pa.ChunkedArray) -> pa.Array:
+    """The flattened values of a list column (one array, whatever the chunking)."""
+    return column.combine_chunks().flatten()
+
+
+def _lengths(column: pa.ChunkedArray) -> np.ndarray:
+    return pc.list_value_length(column.combine_chunks()).to_numpy().astype(np.int64)
+
+
+def _parents(column: pa.ChunkedArray) -> np.ndarray:
+    """Row of each flattened value of a list column."""
+    return pc.list_parent_indices(column.combine_chunks()).to_numpy().astype(np.int64)
+
+
+def _index_in(values: pa.Array, names: Sequence[str]) -> np.ndarray:
+    """Position of each value in ``names``, -1 where it is not there."""
+    found = pc.index_in(values, value_set=pa.array(list(names), pa.string()))
+    return pc.fill_null(found, -1).to_numpy().astype(np.int64)
+
+
+def _any_of(rows: np.ndarray, bad_values: np.ndarray, n: int) -> np.ndarray:
+    """Per row, whether one of its flattened values (row of each in ``rows``) is bad."""
+    out = np.zeros(n, dtype=bool)
+    out[rows[bad_values]] = True
+    return out
+
+
+def _check_rows(table: pa.Table, domain: Domain, path: Path) -> None:
+    """Check the values readers rely on, so that a damaged file is a CorpusError, not a crash.
+
+    In numpy over whole columns (corpora can have 10^5 rows): unique ids; DFA tables of the right
+    size with states in range, over the domain's propositions; exact counts that are decimal
+    integers; trees whose pre-order child indices make one tree (every node but the root has
+    exactly one parent, placed before it) with the labels' arities, no deeper than
+    :data:`~ltl_datagen.formula.MAX_DEPTH`. A violation is a one-line :class:`CorpusError`
+    naming the file, the column and the row.
+    """
+    n = table.num_rows
+    if n == 0:
+        return
+    ids = table.column("id").to_numpy()
+
+    def fail(column: str, bad: np.ndarray, what: Callable[[int], str]) -> None:
+        if bad.any():
+            row = int(np.argmax(bad))
+            raise CorpusError(f"{path}: column {column!r}, row {row} (id {ids[row]}): {what(row)}")
+
+    order = np.argsort(ids, kind="stable")
+    dup = np.zeros(n, dtype=bool)
+    dup[order[1:]] = ids[order[1:]] == ids[order[:-1]]
+    fail("id", dup, lambda r: "this id is also used by an earlier row")
+
+    # --- DFA
+    states = table.column("dfa_states").to_numpy().astype(np.int64)
+    fail("dfa_states", states < 1, lambda r: f"{states[r]} states; a DFA has at least one")
+    props = table.column("dfa_props")
+    index, owner = _index_in(_values(props), domain.propositions), _parents(props)
+    unordered = np.zeros(len(index), dtype=bool)
+    unordered[1:] = (owner[1:] == owner[:-1]) & (index[1:] <= index[:-1])
+    fail(
+        "dfa_props",
+        _any_of(owner, (index < 0) | unordered, n),
+        lambda r: f"{props[r].as_py()} are not distinct {domain.name} propositions in domain order",
+    )
+    width = np.left_shift(1, _lengths(props))
+    table_len = _lengths(table.column("dfa_table"))
+    fail(
+        "dfa_table",
+        table_len != states * width,
+        lambda r: f"{table_len[r]} entries, expected dfa_states x 2^len(dfa_props) = "
+        f"{states[r]} x {width[r]}",
+    )
+    succ = _values(table.column("dfa_table")).to_numpy().astype(np.int64)
+    owner = _parents(table.column("dfa_table"))
+    fail(
+        "dfa_table",
+        _any_of(owner, (succ < 0) | (succ >= states[owner]), n),
+        lambda r: f"an entry is not a state in 0..{states[r] - 1}",
+    )
+    flags = _lengths(table.column("dfa_accepting"))
+    fail("dfa_accepting", flags != states, lambda r: f"{flags[r]} flags for {states[r]} states")
+
+    # --- counts
+    count = table.column("accepted_count")
+    digits = pc.match_substring_regex(count, r"^[0-9]+$").to_numpy(zero_copy_only=False)
+    fail("accepted_count", ~digits, lambda r: f"{count[r].as_py()!r} is not a decimal integer")
+    ratio = table.column("accept_ratio").to_numpy()
+    fail("accept_ratio", ~((ratio >= 0) & (ratio <= 1)), lambda r: f"{ratio[r]} is not in [0, 1]")
+
+    _check_trees(table, domain, fail)
+
+
+def _check_trees(table: pa.Table, domain: Domain, fail: Callable[..., None]) -> None:
+    """The tree part of :func:`_check_rows` (same ``fail``)."""
+    n = table.num_rows
+    size = _lengths(table.column("tree_ops"))
+    for name in ("tree_left", "tree_right"):
+        other = _lengths(table.column(name))
+        fail(name, other != size, lambda r, o=other: f"{o[r]} entries for {size[r]} tree_ops")
+    fail("tree_ops", size < 1, lambda r: "the tree is empty")
+    elements = table.column("elements").to_numpy().astype(np.int64)
+    fail("elements", elements != size, lambda r: f"{elements[r]}, but the tree has {size[r]} nodes")
+    ops = table.column("tree_ops")
+    labels, row = _values(ops), _parents(ops)
+    op_index = _index_in(labels, OPERATORS)
+    prop_index = _index_in(labels, domain.propositions)
+    fail(
+        "tree_ops",
+        _any_of(row, (op_index < 0) & (prop_index < 0), n),
+        lambda r: f"a label of {ops[r].as_py()} is neither an operator nor a {domain.name} "
+        "proposition",
+    )
+    arity = np.where(op_index >= 0, np.array([ARITY[o] for o in OPERATORS])[op_index], 0)
+    start = np.concatenate([[0], np.cumsum(size)[:-1]])
+    pos = np.arange(len(labels)) - start[row]  # pre-order position of each node in its tree
+    left = _values(table.column("tree_left")).to_numpy().astype(np.int64)
+    right = _values(table.column("tree_right")).to_numpy().astype(np.int64)
+    fail(
+        "tree_left",
+        _any_of(row, np.where(arity >= 1, left != pos + 1, left != -1), n),
+        lambda r: "a left child is not the next node in pre-order (or -1 for a node without "
+        "children)",
+    )
+    later = (right > pos + 1) & (right < size[row])
+    fail(
+        "tree_right",
+        _any_of(row, np.where(arity == 2, ~later, right != -1), n),
+        lambda r: "a right child is not a later node of the tree (or -1 for a node without a "
+        "second operand)",
+    )
+    # One tree: n - 1 child links, to distinct nodes (children come after parents: no cycle).
+    has_left, has_right = arity >= 1, arity == 2
+    child = np.concatenate(
+        [start[row][has_left] + left[has_left], start[row][has_right] + right[has_right]]
+    )
+    parent = np.concatenate([np.flatnonzero(has_left), np.flatnonzero(has_right)])
+    links = np.bincount(row[parent], minlength=n)
+    shared = np.bincount(child, minlength=len(labels)) > 1
+    fail(
+        "tree_right",
+        _any_of(row, shared, n) | (links != size - 1),
+        lambda r: "the child links do not make one tree (a node has no parent or two)",
+    )
+    # Depth of every node by pointer jumping (log2(depth) rounds), then each tree's height.
+    up = np.arange(len(labels))
+    up[child] = parent
+    dist = (up != np.arange(len(labels))).astype(np.int64)
+    while not np.array_equal(up[up], up):
+        dist, up = dist + dist[up], up[up]
+    height = np.maximum.reduceat(dist, start)
+    depth = table.column("depth").to_numpy().astype(np.int64)
+    fail(
+        "depth",
+        height > MAX_DEPTH,
+        lambda r: f"the tree is {height[r]} levels deep; at most {MAX_DEPTH} are supported",
+    )
+    fail("depth", depth != height, lambda r: f"{depth[r]}, but the tree is {height[r]} deep")
 
 
 def _first_line(exc: BaseException) -> str:
