@@ -204,3 +204,19 @@ def test_show_a_corpus_row_at_another_horizon_or_domain(small_corpus):
     assert "accepted traces of length 5" in r.output
     r = run("show", "3", "--corpus", str(small_corpus), "--domain", "craft")
     assert "is a symbol corpus" in _error_line(r)
+
+
+def test_resume_without_shards_says_it_starts_anew_and_an_early_interrupt_says_so(
+    tmp_path, monkeypatch
+):
+    from ltl_datagen import generate
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(generate, "make_corpus", interrupted)
+    out = str(tmp_path / "c.parquet")
+    r = CliRunner().invoke(main, ["make", "--n", "2", "-o", out, "--resume"])
+    assert r.exit_code == 130
+    assert "note: there is no" in r.stderr and "starting a new run" in r.stderr
+    assert "interrupted before any task finished; nothing was kept" in r.stderr

@@ -187,7 +187,7 @@ def make(
     """Generate a corpus: train, test-in, and out-of-domain test splits in one Parquet file."""
     from tqdm import tqdm
 
-    from .generate import GenerationConfig, find_solvability, make_corpus
+    from .generate import GenerationConfig, find_solvability, make_corpus, parts_folder
     from .hardness import HardnessConfig
     from .mutation import DiversityConfig
 
@@ -243,11 +243,14 @@ def make(
             progress=progress,
         )
     except KeyboardInterrupt:
-        click.echo(
-            "\ninterrupted: finished work is kept; rerun the same command with --resume "
-            "to continue",
-            err=True,
-        )
+        if parts_folder(output).exists():
+            click.echo(
+                f"\ninterrupted: finished tasks are kept in {parts_folder(output)}; rerun the same "
+                "command with --resume to continue",
+                err=True,
+            )
+        else:
+            click.echo("\ninterrupted before any task finished; nothing was kept", err=True)
         sys.exit(130)
     total = sum(s["formulas"] for s in stats["splits"].values())
     parts = ", ".join(f"{k} {v['formulas']}" for k, v in stats["splits"].items())
@@ -272,19 +275,23 @@ def _check_make_options(
     ctx: click.Context, output: Path, domain: str, backend: str, resume: bool, force: bool
 ) -> None:
     """Refuse what ``make`` would silently ignore or destroy, before any work starts."""
+    from .generate import parts_folder
+
     given = lambda name: ctx.get_parameter_source(name) not in (None, ParameterSource.DEFAULT)
     if output.suffix.lower() != ".parquet":
         raise click.ClickException(
             f"output {output} does not end in .parquet; a corpus is a Parquet file"
         )
+    parts = parts_folder(output)
     if output.exists() and not force:
-        parts = output.with_name(output.name + ".parts")
         if resume and not parts.exists():
             raise click.ClickException(
                 f"nothing to resume: there is no {parts}, and {output} is already there; "
                 "pass --force to regenerate it"
             )
         raise click.ClickException(f"{output} exists; pass --force to overwrite it")
+    if resume and not parts.exists():
+        click.echo(f"note: there is no {parts} to resume from; starting a new run", err=True)
     if domain != "craft" and given("craft_maps"):
         raise click.ClickException("--craft-maps applies to --domain craft only")
     if backend == "dask" and given("jobs"):

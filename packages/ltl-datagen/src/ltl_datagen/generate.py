@@ -559,6 +559,11 @@ def _si(x: float) -> str:
     return str(int(x))
 
 
+def parts_folder(output: Path) -> Path:
+    """Where a run writing ``output`` keeps its finished tasks: ``<output>.parts``."""
+    return output.with_name(output.name + ".parts")
+
+
 def make_corpus(
     config: GenerationConfig,
     output: Path,
@@ -584,7 +589,7 @@ def make_corpus(
     domain = get_domain(config.domain)
     client = _connect(backend, scheduler)
     try:
-        store = ShardStore(work_dir or output.with_name(output.name + ".parts"), config, resume)
+        store = ShardStore(work_dir or parts_folder(output), config, resume)
         start = time.perf_counter()
         try:
             results = _generate(config, store, jobs, backend, progress)
