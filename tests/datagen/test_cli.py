@@ -152,7 +152,10 @@ def test_make_refuses_ignored_options_and_odd_outputs(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["afile"]  # no .parts left behind
 
 
-def test_an_impossible_split_fails_fast_and_leaves_nothing(tmp_path):
+def test_an_impossible_split_fails_fast_and_leaves_nothing(tmp_path, monkeypatch):
+    from ltl_datagen import generate
+
+    monkeypatch.setattr(generate, "MAX_CANDIDATES_WITHOUT_FORMULA", 100_000)  # keeps the test fast
     out = tmp_path / "imp.parquet"
     r = run("make", "--n", "4", "--n-test", "0", "--train-sizes", "1-1", "-o", str(out))
     line = _error_line(r)

@@ -54,13 +54,14 @@ SOLVABILITY_GROUP = "ltl_datagen.solvability"
 MAX_ELEMENTS = 30
 
 #: A split that has not accepted a single formula after this many candidates gives up with a
-#: :class:`GenerationError`. Why this number: working settings need about 2,700 candidates per
-#: formula with the defaults and 26,000 with the paper's 1e-6 ratio on test-1-10 (the most
-#: measured, README "Measured figures"); 2,000,000 is 75 times that, so a working setting stops
-#: here with probability below e^-75, while a hopeless one (``--train-sizes 1-1``, a size range no
-#: formula of which passes the filter) stops after 245 tasks of 8,192 candidates, seconds, instead
-#: of running through ``max_tasks_per_split`` tasks (about 45 minutes) to an empty corpus.
-MAX_CANDIDATES_WITHOUT_FORMULA = 2_000_000
+#: :class:`GenerationError`. Why this number: candidates per formula, measured on test-1-10 (the
+#: hardest split): about 2,700 with the defaults (README), 26,000 with the paper's 1e-6 ratio,
+#: 100,000 at --horizon 5 and 407,000 at --horizon 4; at --horizon 3 none came in 2,000,000.
+#: 10,000,000 is 25 times the slowest working setting measured (a false stop has probability
+#: about e^-25), while a hopeless one (``--train-sizes 1-1``, a size range no formula of which
+#: passes the filter) stops after 1,221 tasks of 8,192 candidates, seconds to a few minutes,
+#: instead of running through ``max_tasks_per_split`` tasks (about 45 minutes) to an empty corpus.
+MAX_CANDIDATES_WITHOUT_FORMULA = 10_000_000
 
 #: Counters of a task that are not reasons for rejecting a candidate (see :func:`_top_rejections`).
 _NOT_REJECTIONS = frozenset(
@@ -189,7 +190,7 @@ def _hopeless(spec: SplitSpec, stats: Counter, tasks: int) -> GenerationError:
     return GenerationError(
         f"split {spec.name} ({lo}-{hi} elements): no formula passed the filters in "
         f"{stats['candidates']:,} candidates ({tasks:,} tasks; {_top_rejections(stats)}); "
-        "these options cannot make it: widen the size range or relax the filter "
+        "these options are unlikely ever to fill it: widen the size range or relax the filter "
         "(--max-accept-ratio, --allow-constant, a longer --horizon)"
     )
 
