@@ -16,9 +16,10 @@ from ltl_datagen.corpus import read_corpus
 from ltl_datagen.domains import CRAFT, SYMBOL
 from ltl_datagen.errors import GenerationError, LtlDatagenError
 from ltl_datagen.formula import parse
-from ltl_datagen.generate import GenerationConfig, ShardStore, make_corpus, run_task
+from ltl_datagen.generate import GenerationConfig, make_corpus, run_task
 from ltl_datagen.hardness import HardnessConfig, judge
 from ltl_datagen.mutation import overlap
+from ltl_datagen.shards import ShardStore
 
 
 def _rows(path):
