@@ -6,7 +6,7 @@ from typing import Any
 
 from ltl_datagen.corpus import Corpus
 
-from .errors import DomainMismatchError, LtlAgentError, UnsupportedOperatorError
+from .errors import DomainMismatchError, UnsupportedOperatorError
 
 
 def corpus_domain(corpus: Corpus) -> str:
@@ -44,12 +44,6 @@ def make_env(corpus: Corpus, split: str, num_envs: int, **kwargs: Any):
     """The native batched env (Symbol or Craft, read from the corpus) for ``split``."""
     import ltl_envs
 
-    if not corpus.splits:
-        raise LtlAgentError(f"corpus {corpus.path} holds no formulas")
-    if split not in corpus.splits:
-        raise DomainMismatchError(
-            f"corpus {corpus.path} has no split {split!r} (it has: {', '.join(corpus.splits)})"
-        )
     domain = corpus_domain(corpus)
     if domain == "symbol":
         cls = ltl_envs.SymbolVectorEnv

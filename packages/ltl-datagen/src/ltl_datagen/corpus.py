@@ -185,13 +185,18 @@ class Corpus:
         return [s for s in SPLITS_IN_ORDER if s in present] + sorted(present - set(SPLITS_IN_ORDER))
 
     def split_indices(self, split: str) -> np.ndarray:
-        """Row positions of a split, with a clear error for an unknown split."""
+        """Row positions of a split, with a clear error for an unknown split or an empty corpus."""
         splits = np.asarray(self.table.column("split").to_pylist(), dtype=object)
         idx = np.flatnonzero(splits == split)
         if idx.size == 0:
-            raise CorpusError(
-                f"corpus {self.path or ''} has no split {split!r}; it has: {', '.join(self.splits)}"
-            )
+            name = self.path or "<in memory>"
+            if not splits.size:
+                raise CorpusError(
+                    f"corpus {name} is empty (no formulas in any split); make one with "
+                    "`ltl-datagen make --n N` and N > 0"
+                )
+            raise CorpusError(f"corpus {name} has no split {split!r}; it has: "
+                              f"{', '.join(self.splits)}")
         return idx
 
     def column(self, name: str) -> list[Any]:

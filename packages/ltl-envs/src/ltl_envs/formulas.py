@@ -19,6 +19,7 @@ import numpy as np
 
 from ltl_datagen.automaton import DFA
 from ltl_datagen.corpus import Corpus, tree_from_arrays
+from ltl_datagen.errors import CorpusError as DatagenCorpusError
 from ltl_datagen.formula import Formula
 
 from .errors import CorpusError, SelectionError
@@ -30,18 +31,12 @@ EXPAND_LIMIT = 8
 
 
 def split_positions(corpus: Corpus, split: str) -> np.ndarray:
-    """Row positions of ``split``, or :class:`CorpusError` naming the splits there are (or saying
-    the corpus is empty, rather than listing nothing)."""
-    name = corpus.path or "<in memory>"
-    splits = corpus.splits
-    if not splits:
-        raise CorpusError(
-            f"corpus {name} is empty (no formulas in any split); make one with "
-            "`ltl-datagen make --n N` and N > 0"
-        )
-    if split not in splits:
-        raise CorpusError(f"corpus {name} has no split {split!r}; it has: {', '.join(splits)}")
-    return corpus.split_indices(split)
+    """Row positions of ``split``; ltl-datagen's error for an unknown split or an empty corpus,
+    re-raised as this package's :class:`CorpusError` (which is both)."""
+    try:
+        return corpus.split_indices(split)
+    except DatagenCorpusError as exc:
+        raise CorpusError(str(exc)) from exc
 
 
 class FormulaBank:
