@@ -23,7 +23,7 @@ def plot_runs(
     import matplotlib.pyplot as plt
 
     out = Path(out)
-    _check_output(out, plt)
+    fmt = _output_format(out)
     labels = run_labels([Path(r) for r in runs])
     curves: dict[str, dict[str, tuple[list[float], list[float]]]] = defaultdict(dict)
     seen: set[str] = set()
@@ -68,7 +68,6 @@ def plot_runs(
     if title:
         fig.suptitle(title)
     fig.tight_layout()
-    fmt = out.suffix[1:].lower()
     atomic_write(out, lambda tmp: fig.savefig(tmp, dpi=120, format=fmt))
     plt.close(fig)
     return out
@@ -91,10 +90,12 @@ def run_labels(runs: list[Path]) -> list[str]:
     return ["/".join(p[-depth:]) for p in parts]
 
 
-def _check_output(out: Path, plt) -> None:
-    """Refuse an output that cannot be written before any work is done."""
-    supported = plt.figure().canvas.get_supported_filetypes()
-    plt.close("all")
+def _output_format(out: Path) -> str:
+    """The image format ``out``'s suffix names; refuse, before any work, one matplotlib cannot
+    write or a path that cannot be created."""
+    from matplotlib.backend_bases import FigureCanvasBase
+
+    supported = FigureCanvasBase.get_supported_filetypes()
     fmt = out.suffix[1:].lower()
     if fmt not in supported:
         raise CheckpointError(
@@ -102,3 +103,4 @@ def _check_output(out: Path, plt) -> None:
             f"{', '.join('.' + k for k in sorted(supported))} (the suffix picks the format)"
         )
     check_writable(out)
+    return fmt
