@@ -8,8 +8,8 @@ the corpus is a function of the seed and the options alone. Workers only change 
 run at once (extra tasks computed past the end are discarded).
 
 Resumability: every finished task is written as a JSON shard under ``<output>.parts/``
-(:mod:`shards`); a rerun
-with ``resume=True`` reads those instead of recomputing, and yields the same corpus.
+(:mod:`shards`); a rerun with ``resume=True`` reads those instead of recomputing, and yields the
+same corpus.
 
 Per candidate, the cost that matters (about 1 in 1,500 passes): trees are sampled and checked on
 all constant sequences in batched numpy (:mod:`bitparallel`, exact LTLf), and only survivors

@@ -23,18 +23,23 @@ from .errors import ArgumentError
 SEED_END = 1 << 64
 
 
-def integer(name: str, value: Any, *, lo: int, hi: int | None = None) -> int:
+def integer(name: str, value: Any, *, lo: int, hi: int | None = None,
+            allowed: str | None = None) -> int:
     """``value`` as an ``int`` in ``[lo, hi]``; Python and numpy integers pass, bools, floats and
-    strings do not (``int("15")`` or ``int(15.7)`` would hide a mistake)."""
+    strings do not (``int("15")`` or ``int(15.7)`` would hide a mistake). ``allowed`` words the
+    range in the messages (e.g. ``"in [0, 2**64)"`` rather than 20 digits)."""
+    wanted = f"an integer {allowed}" if allowed else "an integer"
     if isinstance(value, bool):
-        raise ArgumentError(f"{name} must be an integer, got {value!r}")
+        raise ArgumentError(f"{name} must be {wanted}, got {value!r}")
     try:
         v = operator.index(value)
     except TypeError:
-        raise ArgumentError(f"{name} must be an integer, got {value!r}") from None
+        raise ArgumentError(f"{name} must be {wanted}, got {value!r}") from None
     if v < lo or (hi is not None and v > hi):
-        allowed = f">= {lo}" if hi is None else f"in [{lo}, {hi}]"
-        raise ArgumentError(f"{name} must be {allowed}, got {v}")
+        if allowed:
+            raise ArgumentError(f"{name} must be {wanted}, got {v}")
+        bounds = f">= {lo}" if hi is None else f"in [{lo}, {hi}]"
+        raise ArgumentError(f"{name} must be {bounds}, got {v}")
     return v
 
 
@@ -49,16 +54,8 @@ def real(name: str, value: Any, *, lo: float, hi: float) -> float:
 
 
 def seed_value(name: str, value: Any) -> int:
-    """One uint64 seed, with the range written as ``[0, 2**64)`` rather than 20 digits."""
-    try:
-        if isinstance(value, bool):
-            raise TypeError
-        v = operator.index(value)
-    except TypeError:
-        raise ArgumentError(f"{name} must be an integer in [0, 2**64), got {value!r}") from None
-    if not 0 <= v < SEED_END:
-        raise ArgumentError(f"{name} must be an integer in [0, 2**64), got {v}")
-    return v
+    """One uint64 seed."""
+    return integer(name, value, lo=0, hi=SEED_END - 1, allowed="in [0, 2**64)")
 
 
 def base_seed(seed: Any, num_envs: int, name: str = "seed") -> int | None:
