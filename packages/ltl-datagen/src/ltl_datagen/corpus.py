@@ -45,7 +45,7 @@ import pyarrow.parquet as pq
 
 from .automaton import DFA
 from .domains import Domain, get_domain
-from .errors import CorpusError, LtlDatagenError
+from .errors import CorpusError, LtlDatagenError, first_line
 from .files import atomic_write
 from .formula import ARITY, MAX_DEPTH, OPERATORS, Formula
 
@@ -249,7 +249,7 @@ def read_corpus(path: str | Path) -> Corpus:
         pf = pq.ParquetFile(path)
         schema = pf.schema_arrow
     except (pa.ArrowException, OSError) as exc:
-        raise CorpusError(f"{path} is not a readable Parquet file ({_first_line(exc)})") from None
+        raise CorpusError(f"{path} is not a readable Parquet file ({first_line(exc)})") from None
     raw = (schema.metadata or {}).get(META_KEY)
     if raw is None:
         raise CorpusError(
@@ -291,7 +291,7 @@ def read_corpus(path: str | Path) -> Corpus:
     try:
         table = pf.read(columns=SCHEMA.names)
     except (pa.ArrowException, OSError) as exc:
-        raise CorpusError(f"{path} is corrupt: {_first_line(exc)}") from None
+        raise CorpusError(f"{path} is corrupt: {first_line(exc)}") from None
     for name in SCHEMA.names:
         column = table.column(name)
         if column.null_count or (
@@ -460,10 +460,6 @@ def _check_trees(table: pa.Table, domain: Domain, fail: Callable[..., None]) -> 
     )
     fail("depth", depth != height, lambda r: f"{depth[r]}, but the tree is {height[r]} deep")
 
-
-def _first_line(exc: BaseException) -> str:
-    text = str(exc).strip().splitlines()
-    return text[0] if text else type(exc).__name__
 
 
 def make_record(

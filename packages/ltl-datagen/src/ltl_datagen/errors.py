@@ -42,3 +42,10 @@ class GenerationError(LtlDatagenError):
     far more candidates than a working setting ever needs, so that a hopeless run stops in seconds
     instead of running for an hour and writing an empty corpus.
     """
+
+
+def first_line(exc: BaseException) -> str:
+    """The first line of an exception's message (library messages can run to many lines), for
+    the one-line errors this package reports; the type's name when there is no message."""
+    lines = str(exc).strip().splitlines()
+    return lines[0] if lines else type(exc).__name__

@@ -37,7 +37,7 @@ import numpy as np
 from .bitparallel import batch_constant_accepted
 from .corpus import FormulaRecord, write_corpus
 from .domains import Domain, get_domain
-from .errors import GenerationError, LtlDatagenError
+from .errors import GenerationError, LtlDatagenError, first_line
 from .formula import Formula
 from .hardness import HardnessConfig, Verdict, judge
 from .mutation import DiversityConfig, find_partner
@@ -543,13 +543,9 @@ def _connect(backend: str, scheduler: str | None):
         return Client(scheduler, timeout=f"{DASK_CONNECT_TIMEOUT_S}s")
     except (OSError, ValueError, TimeoutError) as exc:
         raise LtlDatagenError(
-            f"cannot reach dask scheduler {scheduler}: {_first_line(exc)}"
+            f"cannot reach dask scheduler {scheduler}: {first_line(exc)}"
         ) from None
 
-
-def _first_line(exc: BaseException) -> str:
-    lines = str(exc).strip().splitlines()
-    return lines[0] if lines else type(exc).__name__
 
 
 def _generate(
