@@ -39,7 +39,7 @@ def bench(session: nox.Session) -> None:
     """Speed and memory figures, one JSON line per benchmark."""
     _install(session)
     session.install("psutil")
-    for script in ("bench_datagen.py", "bench_envs.py", "bench_agent.py"):
+    for script in ("bench_datagen.py", "bench_corpus.py", "bench_envs.py", "bench_agent.py"):
         session.run("python", f"benchmarks/{script}", *session.posargs)
 
 

@@ -2,7 +2,6 @@
 
 import json
 import re
-import time
 
 import pyarrow as pa
 import pyarrow.parquet as pq
@@ -182,12 +181,11 @@ def test_a_node_with_two_parents_is_refused(tmp_path):
                              tree_left=[1, 2, -1, -1, -1], tree_right=[2, -1, -1, -1, -1]))
 
 
-def test_validation_is_vectorised_over_large_corpora(corpus_file, tmp_path):
+def test_validation_accepts_a_large_multi_row_group_corpus(corpus_file, tmp_path):
+    # Its speed (the checks are vectorised) is benchmarks/bench_corpus.py's, not a timed test.
     table = pq.read_table(corpus_file)
     big = pa.concat_tables([table] * 40_000)
     big = big.set_column(0, "id", pa.array(range(big.num_rows), pa.int64()))
     path = tmp_path / "big.parquet"
     _rewrite(path, big, json.loads(table.schema.metadata[META_KEY]))
-    start = time.perf_counter()
     assert len(read_corpus(path)) == 120_000
-    assert time.perf_counter() - start < 5
