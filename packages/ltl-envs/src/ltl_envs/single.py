@@ -13,7 +13,8 @@ from typing import Any, ClassVar
 import gymnasium as gym
 import numpy as np
 
-from . import checks
+from . import actions, checks
+from .errors import ActionError
 from .vector import FormulaVectorEnv
 
 
@@ -61,7 +62,15 @@ class FormulaEnv(gym.Env):
         return _first(obs), _first(info)
 
     def step(self, action: Any):
-        a = np.asarray(action)[None]
+        # The vector env checks dtype and values; the shape is checked here so that the message
+        # speaks of one action, not of a batch of one (``[3]`` for Craft is not ``3``).
+        a = actions.as_array(self.vector.env_name, action)
+        if a.shape != self.action_space.shape:
+            raise ActionError(
+                f"{self.vector.env_name}: an action must have shape {self.action_space.shape} "
+                f"({self.vector.action_help}), got {a.shape}"
+            )
+        a = a[None]
         obs, reward, terminated, truncated, info = self.vector.step(a)
         return (
             _first(obs), float(reward[0]), bool(terminated[0]), bool(truncated[0]), _first(info)

@@ -1,7 +1,8 @@
 """The Symbol domain (paper section IV-A): each step the agent emits a valuation of k propositions.
 
-Action: ``MultiBinary(k)`` (vector env: ``(num_envs, k)`` of 0/1, any integer or bool dtype); bit
-``i`` sets proposition ``SYMBOL.propositions[i]`` (``a`` ... ``e``). Observation: the formula arrays
+Action: ``MultiBinary(k)`` (vector env: ``(num_envs, k)`` of 0/1 in any bool, integer or float
+dtype, as the space's ``contains`` accepts; see :mod:`ltl_envs.actions`); bit ``i`` sets
+proposition ``SYMBOL.propositions[i]`` (``a`` ... ``e``). Observation: the formula arrays
 (see :mod:`ltl_envs.vector`) plus ``valuation`` (int8 ``(k,)``), the previous step's valuation,
 zeros at reset (as in the authors' code, original-code.md section 5.1). Horizon 15 by default (the
 corpus horizon). The trace the DFA reads is exactly the sequence of actions.
@@ -18,7 +19,7 @@ from ltl_datagen.automaton import DFA
 from ltl_datagen.domains import SYMBOL
 from ltl_datagen.formula import Formula, node_vocabulary
 
-from .errors import ActionError
+from . import actions as check_actions
 from .single import FormulaEnv
 from .vector import FormulaVectorEnv
 
@@ -28,6 +29,7 @@ class SymbolVectorEnv(FormulaVectorEnv):
 
     domain = SYMBOL
     env_name = "ltl_envs/Symbol-v0"
+    action_help = f"one 0/1 per proposition {', '.join(SYMBOL.propositions)}"
 
     def __init__(self, corpus, split: str = "train", num_envs: int = 1, **kwargs: Any) -> None:
         self._dfa_columns: list | None = None
@@ -64,21 +66,9 @@ class SymbolVectorEnv(FormulaVectorEnv):
         return gym.spaces.MultiBinary(SYMBOL.k)
 
     def _check_actions(self, actions: Any) -> np.ndarray:
-        a = np.asarray(actions)
-        if a.shape != (self.num_envs, SYMBOL.k):
-            raise ActionError(
-                f"{self.env_name}: actions must have shape ({self.num_envs}, {SYMBOL.k}) (one bit "
-                f"per proposition {', '.join(SYMBOL.propositions)}), got {a.shape}"
-            )
-        if a.dtype != bool:
-            if not np.issubdtype(a.dtype, np.integer):
-                raise ActionError(f"{self.env_name}: actions must be 0/1 integers, got {a.dtype}")
-            if a.size and (a.min() < 0 or a.max() > 1):
-                raise ActionError(
-                    f"{self.env_name}: action values must be 0 or 1, got range "
-                    f"[{a.min()}, {a.max()}]"
-                )
-        return a
+        return check_actions.binary(
+            self.env_name, actions, (self.num_envs, SYMBOL.k), self.action_help
+        )
 
     def _reset_world(self, idx: np.ndarray) -> None:
         self._valuation[idx] = 0

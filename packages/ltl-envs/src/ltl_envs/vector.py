@@ -95,6 +95,8 @@ class FormulaVectorEnv(VectorEnv):
     }
     domain: ClassVar[Domain]
     env_name: ClassVar[str]
+    #: One environment's action in words, for :class:`~ltl_envs.errors.ActionError` messages.
+    action_help: ClassVar[str]
 
     def __init__(
         self,
@@ -202,6 +204,8 @@ class FormulaVectorEnv(VectorEnv):
         raise NotImplementedError
 
     def _check_actions(self, actions: Any) -> np.ndarray:
+        """The batch as the world wants it, accepting exactly what ``action_space`` contains
+        (:mod:`ltl_envs.actions`); anything else is an :class:`~ltl_envs.errors.ActionError`."""
         raise NotImplementedError
 
     def _reset_world(self, idx: np.ndarray) -> None:

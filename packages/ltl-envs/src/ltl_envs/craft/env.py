@@ -8,9 +8,9 @@ the *transformed* formula, whose ``closer_<p>`` leaves have their own node kinds
 
 Observation (besides the formula arrays of :mod:`ltl_envs.vector`):
 
-* ``grid``: uint8 (11, 7, 7) one-hot channels: 0 wall, 1 tree, 2 toolshed, 3 workbench,
-  4 factory, 5 bin, 6 gold, 7 grass, 8 silver, 9 gem (resources only while lying on the grid),
-  10 robot. The whole 7x7 world, row 0 at the top.
+* ``grid``: ``MultiBinary`` (11, 7, 7), int8 one-hot channels: 0 wall, 1 tree, 2 toolshed,
+  3 workbench, 4 factory, 5 bin, 6 gold, 7 grass, 8 silver, 9 gem (resources only while lying on
+  the grid), 10 robot. The whole 7x7 world, row 0 at the top.
 * ``inventory``: float32 (8,): held gold, grass, silver, gem, then the same four "in the bin".
 * ``direction``: float32 (4,) one-hot: up, down, left, right (the faced cell is what ``use`` hits).
 * ``distances``: float32 (9,): Manhattan distance to each proposition's object, in
@@ -33,8 +33,8 @@ from ltl_datagen.automaton import DFA, compile_formula
 from ltl_datagen.domains import CRAFT
 from ltl_datagen.formula import Formula, node_vocabulary
 
+from .. import actions as check_actions
 from .. import checks, rng
-from ..errors import ActionError
 from ..single import FormulaEnv
 from ..vector import FormulaVectorEnv
 from . import world as W
@@ -61,6 +61,7 @@ class CraftVectorEnv(FormulaVectorEnv):
 
     domain = CRAFT
     env_name = "ltl_envs/Craft-v0"
+    action_help = "one of 0 up, 1 down, 2 left, 3 right, 4 use"
     metadata: ClassVar[dict[str, Any]] = {
         **FormulaVectorEnv.metadata, "render_modes": ["rgb_array"], "render_fps": 4,
     }
@@ -117,7 +118,10 @@ class CraftVectorEnv(FormulaVectorEnv):
 
     def _domain_spaces(self) -> dict[str, gym.Space]:
         return {
-            "grid": gym.spaces.Box(0, 1, (N_CHANNELS, W.SIZE, W.SIZE), np.uint8),
+            # MultiBinary, not a uint8 Box: the grid is one-hot, not an image. Libraries that
+            # look for images (Stable-Baselines3: any 3-d Box) would warn that its bounds are not
+            # [0, 255] and guess its channel axis; a 0/1 space is flattened like the others.
+            "grid": gym.spaces.MultiBinary((N_CHANNELS, W.SIZE, W.SIZE)),
             "inventory": gym.spaces.Box(0.0, 1.0, (2 * W.N_RESOURCES,), np.float32),
             "direction": gym.spaces.Box(0.0, 1.0, (4,), np.float32),
             "distances": gym.spaces.Box(0.0, 1.0, (W.N_OBJECTS,), np.float32),
@@ -127,20 +131,9 @@ class CraftVectorEnv(FormulaVectorEnv):
         return gym.spaces.Discrete(len(W.ACTIONS))
 
     def _check_actions(self, actions: Any) -> np.ndarray:
-        a = np.asarray(actions)
-        if a.shape != (self.num_envs,):
-            raise ActionError(
-                f"{self.env_name}: actions must have shape ({self.num_envs},) (one of 0 up, "
-                f"1 down, 2 left, 3 right, 4 use per env), got {a.shape}"
-            )
-        if not np.issubdtype(a.dtype, np.integer):
-            raise ActionError(f"{self.env_name}: actions must be integers, got {a.dtype}")
-        if a.size and (a.min() < 0 or a.max() >= len(W.ACTIONS)):
-            raise ActionError(
-                f"{self.env_name}: actions must be in 0..4 (up, down, left, right, use), got range "
-                f"[{a.min()}, {a.max()}]"
-            )
-        return a.astype(np.int64)
+        return check_actions.discrete(
+            self.env_name, actions, (self.num_envs,), len(W.ACTIONS), self.action_help
+        )
 
     def _world(self) -> W.WorldBatch:
         return W.WorldBatch(self.objects, self.pos, self.dir, self.status)
@@ -189,7 +182,7 @@ class CraftVectorEnv(FormulaVectorEnv):
 
     def _domain_obs(self) -> dict[str, np.ndarray]:
         n = self.num_envs
-        grid = np.zeros((n, N_CHANNELS, W.N_CELLS), dtype=np.uint8)
+        grid = np.zeros((n, N_CHANNELS, W.N_CELLS), dtype=np.int8)
         grid[:, 0, :] = W.WALL
         on_grid = np.ones((n, W.N_OBJECTS), dtype=bool)
         on_grid[:, W.FIXED:] = self.status == 0
