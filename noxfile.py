@@ -12,7 +12,10 @@ nox.options.reuse_existing_virtualenvs = True
 PACKAGES = ["packages/ltl-datagen", "packages/ltl-envs", "packages/ltl-agent"]
 # The CPU build of torch that this workplace keeps on disk; the packages accept a wider range.
 TORCH = "torch==2.13.0"
-TEST_DEPS = ["pytest>=8", "scipy", "psutil", "dask[distributed]>=2024.1", "ltlf2dfa>=2.0"]
+# stable-baselines3 (gymnasium 1.x from 2.4; 2.9.2 tested): tests/envs/test_rl_libraries.py and
+# scripts/sb3_baseline.py, not a dependency of the packages.
+TEST_DEPS = ["pytest>=8", "scipy", "psutil", "dask[distributed]>=2024.1", "ltlf2dfa>=2.0",
+             "stable-baselines3>=2.4"]
 
 
 def _install(session: nox.Session) -> None:
@@ -31,7 +34,7 @@ def tests(session: nox.Session) -> None:
 @nox.session(python="3.11")
 def lint(session: nox.Session) -> None:
     session.install("ruff>=0.6")
-    session.run("ruff", "check", "packages", "tests", "benchmarks", "noxfile.py")
+    session.run("ruff", "check", "packages", "tests", "benchmarks", "scripts", "noxfile.py")
 
 
 @nox.session(python="3.11")
