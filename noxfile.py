@@ -13,9 +13,10 @@ PACKAGES = ["packages/ltl-datagen", "packages/ltl-envs", "packages/ltl-agent"]
 # The CPU build of torch that this workplace keeps on disk; the packages accept a wider range.
 TORCH = "torch==2.13.0"
 # stable-baselines3 (gymnasium 1.x from 2.4; 2.9.2 tested): tests/envs/test_rl_libraries.py and
-# scripts/sb3_baseline.py, not a dependency of the packages.
+# scripts/sb3_baseline.py, not a dependency of the packages. tensorboard: ltl-agent's optional
+# extra, so tests/agent/test_agent_tensorboard.py runs instead of skipping.
 TEST_DEPS = ["pytest>=8", "scipy", "psutil", "dask[distributed]>=2024.1", "ltlf2dfa>=2.0",
-             "stable-baselines3>=2.4"]
+             "stable-baselines3>=2.4", "tensorboard>=2.14"]
 
 
 def _install(session: nox.Session) -> None:
@@ -57,3 +58,12 @@ def demo(session: nox.Session) -> None:
     session.run("ltl-agent", "train", "demo/symbol.parquet", "--out", "demo/ours",
                 "--total-env-steps", "5e5", "--no-progress")
     session.run("ltl-agent", "eval", "demo/ours", "demo/symbol.parquet")
+
+
+@nox.session(python="3.11")
+def mutation(session: nox.Session) -> None:
+    """Mutation testing (mutmut) of the modules results rest on; prints each module's score and
+    its surviving mutants. Args go to scripts/mutation.py (e.g. `-- agent.curriculum --diff`)."""
+    _install(session)
+    session.install(*TEST_DEPS, "mutmut==3.8.1")
+    session.run("python", "scripts/mutation.py", *session.posargs)

@@ -8,6 +8,7 @@ import json
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 import torch
 from safetensors import safe_open
@@ -19,7 +20,6 @@ from ltl_agent.errors import (
     CheckpointError,
     ConfigError,
     DomainMismatchError,
-    UnsupportedOperatorError,
 )
 from ltl_agent.evaluate import evaluate, wilson_interval
 from ltl_agent.train import train
@@ -58,14 +58,44 @@ def test_resume_continues_exactly_the_same_curve(symbol_corpus, tmp_path):
         torch.testing.assert_close(v, b.optimizer[k], rtol=0, atol=0)
 
 
+def _outputs(agent, corpus, steps: int = 3):
+    """Logits and values of ``agent`` along a fixed 3-step episode of 8 train envs."""
+    from ltl_agent.envs import make_env
+
+    env = make_env(corpus, "train", 8, seed=0)
+    obs, _ = env.reset(seed=0)
+    start, state, out = np.ones(8, dtype=bool), None, []
+    rng = np.random.default_rng(0)
+    with torch.no_grad():
+        for _ in range(steps):
+            logits, value, state = agent(obs, state, start)
+            out += [logits.clone(), value.clone()]
+            obs, *_ = env.step(rng.integers(0, 2, (8, 5)).astype(np.int8))
+            start = np.zeros(8, dtype=bool)
+    return out
+
+
 @pytest.mark.parametrize("model", ["ours", "no-structure", "no-language", "no-time"])
-def test_every_model_trains_checkpoints_and_reloads(symbol_corpus, tmp_path, model):
+def test_every_model_trains_checkpoints_and_reloads(symbol_corpus, tmp_path, model, monkeypatch):
+    import ltl_agent.train as train_module
+
+    corpus = read_corpus(symbol_corpus)
+    saved = []
+    real_save = train_module.save_checkpoint
+
+    def save_and_remember(run, agent, optimizer, counters):
+        saved.append(_outputs(agent, corpus))  # the trained agent itself, as it is saved
+        return real_save(run, agent, optimizer, counters)
+
+    monkeypatch.setattr(train_module, "save_checkpoint", save_and_remember)
     run = train(symbol_corpus, tmp_path / model, _config(model=model, total_env_steps=64 * 15 * 2),
                 progress=False, log=lambda m: None)
     ckpt = load_checkpoint(run)
     assert ckpt.config.model == model and ckpt.counters["update"] == 2
     agent = ckpt.agent()
-    results = evaluate(agent, read_corpus(symbol_corpus), ["test-in"])
+    for trained, reloaded in zip(saved[-1], _outputs(agent, corpus), strict=True):
+        assert torch.equal(trained, reloaded)
+    results = evaluate(agent, corpus, ["test-in"])
     assert results[0].formulas == 10
 
 
@@ -145,9 +175,10 @@ def test_corpus_of_the_wrong_domain_is_a_clear_error(symbol_corpus, craft_corpus
         evaluate(agent, read_corpus(craft_corpus))
 
 
-def test_operator_without_subnetwork_in_corpus_is_a_clear_error(release_corpus, tmp_path):
-    with pytest.raises(UnsupportedOperatorError, match=r"'a R b'.*'R'.*no sub-network"):
-        train(release_corpus, tmp_path / "r", _config(), progress=False, log=lambda m: None)
+def test_a_corpus_with_release_trains_through_the_core_rewrite(release_corpus, tmp_path):
+    # 'a R b' has no sub-network of its own; the env serves it as !(!a U !b) (Formula.to_core).
+    run = train(release_corpus, tmp_path / "r", _config(), progress=False, log=lambda m: None)
+    assert (run / "checkpoint.safetensors").exists()
 
 
 def test_wilson_interval_is_inside_unit_range_and_brackets_rate():
@@ -164,5 +195,24 @@ def test_craft_agent_uses_a_cnn_and_two_gru_layers(craft_corpus, tmp_path):
     agent = ckpt.agent()
     assert ckpt.config.layers == 2 and agent.encoder.cnn is not None
     assert any(n.startswith("closer_") for n in agent.tree.module_names)
-    (result,) = evaluate(agent, read_corpus(craft_corpus), ["test-in"], num_envs=4)
-    assert result.formulas == 1 and 0.0 <= result.success <= 1.0
+    grus = [n for n in agent.tree._net_list if hasattr(n, "cells")]
+    assert agent.tree.layers == 2 and grus and all(len(n.cells) == 2 for n in grus)
+    corpus = read_corpus(craft_corpus)
+    (result,) = evaluate(agent, corpus, ["test-in"], num_envs=4)
+    assert result.formulas == 1 and result.successes in (0, 1)
+    assert result.success == result.successes and result.seed == 0
+    assert (result.ci_low, result.ci_high) == wilson_interval(result.successes, 1)
+    assert (result.optimality_gap is None) == (result.successes == 0)  # Craft reports the gap
+    assert np.isnan(result.mean_steps) == (result.successes == 0)
+    again = evaluate(agent, corpus, ["test-in"], num_envs=4)  # the deterministic policy
+    assert repr(again) == repr([result])
+    # the CNN sees the grid: blanking it changes the policy
+    from ltl_agent.envs import make_env
+
+    env = make_env(corpus, "train", 2, seed=0)
+    obs, _ = env.reset(seed=0)
+    start = np.ones(2, dtype=bool)
+    with torch.no_grad():
+        logits, _, _ = agent(obs, None, start)
+        blank, _, _ = agent({**obs, "grid": np.zeros_like(obs["grid"])}, None, start)
+    assert not torch.allclose(logits, blank)

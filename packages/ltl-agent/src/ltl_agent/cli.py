@@ -222,6 +222,28 @@ def eval_cmd(run, corpus, seeds, splits, num_envs, max_formulas, json_out) -> No
     click.echo(f"wrote {path}")
 
 
+@main.command("run")
+@click.argument("run", type=click.Path())
+@click.argument("formula")
+@click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True,
+              help="Episode seed (Craft: which map of the formula's pool).")
+@click.option("--horizon", type=click.IntRange(min=1), default=None,
+              help="Steps of the episode (default: the run's horizon).")
+@click.option("--map-seed", type=click.IntRange(min=0), default=None,
+              help="Craft: the random maps to draw from (default 0, as in training).")
+def run_cmd(run, formula, seed, horizon, map_seed) -> None:
+    """Execute a typed FORMULA zero-shot with RUN's deterministic policy, step by step.
+
+    FORMULA is in Spot's syntax, for example "G(a -> X b) & F c". Prints each step's valuation,
+    DFA state and reward, whether the trace is accepted, and the formula's acceptance ratio.
+    """
+    from .execute import execute, report
+
+    ex = _run(execute, run, formula, seed=seed, horizon=horizon, map_seed=map_seed)
+    for line in report(ex):
+        click.echo(line)
+
+
 @main.command()
 @click.argument("runs", nargs=-1, required=True, type=click.Path(file_okay=False))
 @click.option("--out", type=click.Path(dir_okay=False), default="curves.png", show_default=True)

@@ -132,7 +132,7 @@ def evaluate(
             f">= 0 (got num_envs={num_envs}, max_formulas={max_formulas}, seeds={list(seeds)})"
         )
     splits = splits or [s for s in corpus.splits if s != "train"] or ["train"]
-    check_corpus(corpus, agent.spec.domain, splits)
+    check_corpus(corpus, agent.spec.domain)
     return [
         evaluate_split(agent, corpus, s, seed, num_envs, max_formulas)
         for seed in seeds

@@ -1,9 +1,19 @@
-"""Run metrics: CSV files always (``train.csv``, ``eval.csv``), TensorBoard when installed."""
+"""Run metrics: CSV files always (``train.csv``, ``eval.csv``), TensorBoard when installed.
+
+The CSVs are the source of truth (plots, README tables and resume read them). TensorBoard event
+files under ``RUN/tb/`` mirror them for people used to CleanRL and SB3 (``pip install
+'ltl-agent[tensorboard]'``; without the package nothing is written and nothing is said): one scalar
+per numeric column, ``train/<column>`` and ``eval/<split>/<column>``, at global step = env steps.
+They are rebuilt from the CSVs each time a run starts or resumes, so after a resume they hold
+exactly the CSV's rows: none of the rows a crash left past the checkpoint, and the whole curve
+even when the run was started without TensorBoard.
+"""
 
 from __future__ import annotations
 
 import csv
 import io
+import math
 from pathlib import Path
 from typing import Any
 
@@ -19,6 +29,10 @@ EVAL_FIELDS = [
     "update", "env_steps", "split", "seed", "formulas", "success", "ci_low", "ci_high",
     "mean_steps", "optimality_gap",
 ]
+#: Folder of a run's TensorBoard event files.
+TB_DIR = "tb"
+#: Columns that are not plotted: the step counters (the x axis) and the evaluation seed.
+_NOT_SCALARS = frozenset({"update", "env_steps", "split", "seed"})
 
 
 class MetricsLog:
@@ -29,6 +43,7 @@ class MetricsLog:
         self.run = run
         self.files = {"train": run / "train.csv", "eval": run / "eval.csv"}
         self.fields = {"train": TRAIN_FIELDS, "eval": EVAL_FIELDS}
+        kept: dict[str, list[dict[str, str]]] = {}
         for name, path in self.files.items():
             rows: list[dict[str, str]] = []
             if resume_update is not None and path.exists():
@@ -38,13 +53,12 @@ class MetricsLog:
                 rows = [r for r in rows if int(r["update"]) <= resume_update]
             fields = self.fields[name]
             atomic_write_text(path, _csv_text(fields, rows))
-        self.tb: Any = None
-        try:
-            from torch.utils.tensorboard import SummaryWriter
-
-            self.tb = SummaryWriter(str(run / "tb"))
-        except Exception:  # tensorboard is optional
-            self.tb = None
+            kept[name] = rows
+        self.tb: Any = _tensorboard_writer(run / TB_DIR)
+        if self.tb is not None:
+            for name, rows in kept.items():
+                for row in rows:
+                    self._add_scalars(name, row)
 
     def write(self, name: str, row: dict[str, Any]) -> None:
         # One write call per row, so a crash leaves at most one partial last line (which
@@ -53,15 +67,37 @@ class MetricsLog:
         with self.files[name].open("a", newline="") as f:
             f.write(line)
         if self.tb is not None:
-            step = int(row["env_steps"])
-            prefix = f"eval/{row['split']}/" if name == "eval" else "train/"
-            for k, v in row.items():
-                if isinstance(v, (int, float)) and k not in ("update", "env_steps", "seed"):
-                    self.tb.add_scalar(prefix + k, v, step)
+            self._add_scalars(name, row)
+
+    def _add_scalars(self, name: str, row: dict[str, Any]) -> None:
+        """A row's CSV columns (as written, or as read back) as TensorBoard scalars."""
+        step = int(row["env_steps"])
+        prefix = f"eval/{row['split']}/" if name == "eval" else "train/"
+        for k in self.fields[name]:
+            if k in _NOT_SCALARS:
+                continue
+            try:
+                value = float(row.get(k))  # type: ignore[arg-type]
+            except (TypeError, ValueError):  # None / "": no optimality gap without successes
+                continue
+            if math.isfinite(value):  # NaN mean steps without successes: no point, as above
+                self.tb.add_scalar(prefix + k, value, step)
 
     def close(self) -> None:
         if self.tb is not None:
             self.tb.close()
+
+
+def _tensorboard_writer(folder: Path) -> Any:
+    """A fresh TensorBoard writer in ``folder`` (earlier event files removed: the caller replays
+    the CSVs), or None when the optional ``tensorboard`` package is not installed."""
+    try:
+        from torch.utils.tensorboard import SummaryWriter
+    except ImportError:
+        return None
+    for old in folder.glob("events.out.tfevents.*"):
+        old.unlink()
+    return SummaryWriter(str(folder))
 
 
 def _csv_text(fields: list[str], rows: list[dict[str, Any]], header: bool = True) -> str:

@@ -178,7 +178,8 @@ class Agent(nn.Module):
             name = self._names[bad[0]] if bad[0] < len(self._names) else f"#{bad[0]}"
             raise UnsupportedOperatorError(
                 f"the formula uses {name!r}, for which the model has no sub-network "
-                "(supported operators: ! & | X F G U); rewrite it with those"
+                "(supported operators: ! & | X F G U); rewrite it with those (ltl_datagen's "
+                "Formula.to_core() does)"
             )
 
     # ------------------------------------------------------------------ heads

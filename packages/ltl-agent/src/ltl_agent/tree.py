@@ -312,7 +312,7 @@ def _slot_info(
         raise UnsupportedOperatorError(
             f"the formula uses {name!r}, for which the model has no sub-network (it has: "
             f"{', '.join(n for n, k in zip(kind_names, kind_to_module) if k >= 0)}); "
-            "rewrite the formula with ! & | X F G U"
+            "rewrite the formula with ! & | X F G U (ltl_datagen's Formula.to_core() does)"
         )
     module[live] = kind_to_module[lk]
     arity = (children >= 0).sum(axis=2).reshape(-1)

@@ -26,8 +26,8 @@ from .domains import Domain
 from .errors import FormulaSyntaxError, UnknownPropositionError, UnsupportedFormulaError
 
 #: Every operator a Formula may hold, in the order that fixes node-kind ids (see
-#: :func:`node_vocabulary`). The generator uses the first seven; the rest are accepted from users so
-#: that a model can say clearly that it has no sub-network for them.
+#: :func:`node_vocabulary`). The generator uses the first seven (:data:`CORE_OPERATORS`); the rest
+#: are accepted from users and rewritten into those by :meth:`Formula.to_core`.
 OPERATORS: tuple[str, ...] = (
     "!",
     "&",
@@ -65,6 +65,8 @@ ARITY: dict[str, int] = {
     "false": 0,
 }
 COMMUTATIVE: frozenset[str] = frozenset({"&", "|", "<->", "xor"})
+#: The operators random formulas are drawn from and the agent has sub-networks for.
+CORE_OPERATORS: frozenset[str] = frozenset(OPERATORS[:7])
 
 _SPOT_KIND_TO_OP = {
     "Not": "!",
@@ -93,6 +95,11 @@ _NARY = {"&", "|"}
 #: or ``|`` counts as ``n - 1`` levels, as it becomes a left-deep chain. Generated formulas have
 #: at most 30 elements.
 MAX_DEPTH = 200
+#: Largest tree :meth:`Formula.to_core` returns. Why a limit: the rewrites of ``<->`` and ``xor``
+#: copy both operands, so each nesting level doubles the tree (12 nested levels pass 4,096
+#: elements); a formula people type stays far below, and the cap keeps a pathological one from
+#: exhausting memory before anything is printed.
+MAX_CORE_ELEMENTS = 4096
 _CARET = re.compile(r">>> (?P<text>.*)\n(?P<pad> *)\^+\n(?P<msg>[^\n]+)")
 
 
@@ -283,6 +290,50 @@ class Formula:
             return f"{self.op}({self.children[0].skeleton()})"
         return self.op
 
+    def to_core(self) -> Formula:
+        """The same LTLf formula written with ``! & | X F G U`` and propositions only.
+
+        Why: the agent has a sub-network for each of the generator's operators only, while people
+        type all of Spot's syntax. Every rewrite is an identity of Spot's finite-trace semantics
+        (the tests compare the minimal DFAs of both sides), so the result has the original's
+        automaton: ``X[!] f = !X !f`` (``X`` is weak next), ``f -> g = !f | g``,
+        ``f <-> g = (f & g) | (!f & !g)``, ``f xor g = (f & !g) | (!f & g)``,
+        ``f R g = !(!f U !g)``, ``f W g = (f U g) | G f``, ``f M g = g U (f & g)``.
+
+        ``true`` and ``false`` are folded away (``f & true = f``, ``true U f = F f``,
+        ``f W false = G f``, ``X true = true``, ...: rules that hold on non-empty finite traces).
+        The one constant no rule removes is ``X false``, "this is the last step" (Spot keeps it;
+        ``X[!] true`` becomes ``!X false``); it is written ``X(p & !p)`` with the formula's first
+        proposition ``p``, which holds at no step. A formula that folds to ``true`` or ``false``,
+        or names no proposition, has no such form: :class:`UnsupportedFormulaError`.
+
+        The result is canonical (Spot's parse of its own text, as :func:`parse` returns); a
+        formula already in core operators is returned unchanged, so callers may apply this to
+        every formula of a corpus.
+        """
+        if self.operators() <= CORE_OPERATORS:
+            return self
+        props = self.propositions()
+        if not props:
+            raise UnsupportedFormulaError(
+                f"formula {_clip(str(self))!r} names no proposition, so it cannot be written with "
+                "! & | X F G U (the networks have no node for true or false)"
+            )
+        core = _CoreRewrite(min(props)).rewrite(self)
+        if core.op in ("true", "false"):
+            raise UnsupportedFormulaError(
+                f"formula {_clip(str(self))!r} is equivalent to {core.op}, which the networks "
+                "have no node for; give a formula that depends on its propositions"
+            )
+        size, depth = _dag_size_and_depth(core)
+        if size > MAX_CORE_ELEMENTS or depth > MAX_DEPTH:
+            raise UnsupportedFormulaError(
+                f"formula {_clip(str(self))!r} written with ! & | X F G U has {size} elements and "
+                f"{depth} levels (at most {MAX_CORE_ELEMENTS} and {MAX_DEPTH}: each nested <-> or "
+                "xor doubles the tree); simplify the formula"
+            )
+        return core.canonicalize()
+
     # ----------------------------------------------------------------- arrays
     def tree_arrays(self, vocabulary: dict[str, int]) -> tuple[np.ndarray, np.ndarray]:
         """Pre-order node kinds and child indices, as consumers (envs, networks) store them.
@@ -304,6 +355,118 @@ class Formula:
                 ) from None
         children = np.stack([left, right], axis=1).astype(np.int16)
         return kinds, children
+
+
+_TRUE = Formula("true")
+_FALSE = Formula("false")
+
+
+class _CoreRewrite:
+    """:meth:`Formula.to_core`'s rewrite: each operator through constructors that fold constants.
+
+    Subtrees are shared, not copied (``f <-> g`` refers to ``f`` twice), so the result is a DAG;
+    :func:`_dag_size_and_depth` sizes it before anything walks it as a tree.
+    """
+
+    def __init__(self, filler: str) -> None:
+        # p & !p: false at every step, for the X false that no rule removes
+        self.never = Formula("&", (Formula("!", (ap(filler),)), ap(filler)))
+
+    def rewrite(self, f: Formula) -> Formula:
+        if f.is_ap or f.op in ("true", "false"):
+            return f
+        op = f.op
+        a, *rest = (self.rewrite(c) for c in f.children)
+        if op == "!":
+            return self.not_(a)
+        if op == "X":
+            return self.x(a)
+        if op == "X[!]":
+            return self.not_(self.x(self.not_(a)))
+        if op in ("F", "G"):
+            return self.f_or_g(op, a)
+        (b,) = rest
+        if op == "&":
+            return self.and_(a, b)
+        if op == "|":
+            return self.or_(a, b)
+        if op == "U":
+            return self.until(a, b)
+        if op == "->":
+            return self.or_(self.not_(a), b)
+        if op == "<->":
+            return self.or_(self.and_(a, b), self.and_(self.not_(a), self.not_(b)))
+        if op == "xor":
+            return self.or_(self.and_(a, self.not_(b)), self.and_(self.not_(a), b))
+        if op == "R":
+            return self.not_(self.until(self.not_(a), self.not_(b)))
+        if op == "W":
+            return self.or_(self.until(a, b), self.f_or_g("G", a))
+        if op == "M":
+            return self.until(b, self.and_(a, b))
+        raise UnsupportedFormulaError(f"unknown operator {op!r}")  # pragma: no cover
+
+    @staticmethod
+    def not_(a: Formula) -> Formula:
+        if a.op == "true":
+            return _FALSE
+        if a.op == "false":
+            return _TRUE
+        return a.children[0] if a.op == "!" else Formula("!", (a,))
+
+    @staticmethod
+    def and_(a: Formula, b: Formula) -> Formula:
+        if "false" in (a.op, b.op):
+            return _FALSE
+        if a.op == "true":
+            return b
+        return a if b.op == "true" else Formula("&", (a, b))
+
+    @staticmethod
+    def or_(a: Formula, b: Formula) -> Formula:
+        if "true" in (a.op, b.op):
+            return _TRUE
+        if a.op == "false":
+            return b
+        return a if b.op == "false" else Formula("|", (a, b))
+
+    def x(self, a: Formula) -> Formula:
+        # weak next: X true holds everywhere; X false only at the last step
+        if a.op == "true":
+            return _TRUE
+        return Formula("X", (self.never if a.op == "false" else a,))
+
+    @staticmethod
+    def f_or_g(op: str, a: Formula) -> Formula:
+        return a if a.op in ("true", "false") else Formula(op, (a,))  # F/G of a constant: itself
+
+    @staticmethod
+    def until(a: Formula, b: Formula) -> Formula:
+        if b.op in ("true", "false"):
+            return b  # a U true = true (traces are non-empty); a U false = false
+        if a.op == "true":
+            return Formula("F", (b,))
+        return b if a.op == "false" else Formula("U", (a, b))
+
+
+def _dag_size_and_depth(f: Formula) -> tuple[int, int]:
+    """Elements and depth of ``f`` as a tree, computed on its shared subtrees without recursion
+    (as a tree it may be far larger than in memory)."""
+    memo: dict[int, tuple[int, int]] = {}
+    stack = [f]
+    while stack:
+        g = stack[-1]
+        if id(g) in memo:
+            stack.pop()
+            continue
+        pending = [c for c in g.children if id(c) not in memo]
+        if pending:
+            stack.extend(pending)
+            continue
+        stack.pop()
+        kids = [memo[id(c)] for c in g.children]
+        memo[id(g)] = (1 + sum(s for s, _ in kids), 1 + max(d for _, d in kids) if kids else 0)
+    return memo[id(f)]
 
 
 @lru_cache(maxsize=4096)

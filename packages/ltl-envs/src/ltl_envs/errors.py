@@ -38,4 +38,6 @@ class ActionError(LtlEnvsError):
 
 
 class FormulaTransformError(LtlEnvsError):
-    """A formula uses an operator that gives its operands no polarity (closer-until)."""
+    """A formula has no form the environment can serve: it folds to ``true``/``false`` (no form in
+    ``! & | X F G U``), or, given to closer-until directly, uses an operator that gives its
+    operands no polarity."""

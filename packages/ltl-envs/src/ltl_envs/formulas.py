@@ -20,9 +20,10 @@ import numpy as np
 from ltl_datagen.automaton import DFA
 from ltl_datagen.corpus import Corpus, tree_from_arrays
 from ltl_datagen.errors import CorpusError as DatagenCorpusError
+from ltl_datagen.errors import UnsupportedFormulaError
 from ltl_datagen.formula import Formula
 
-from .errors import CorpusError, SelectionError
+from .errors import CorpusError, FormulaTransformError, SelectionError
 
 #: Bit position used to pad ``gather``: valuations are non-negative int64, so this bit is 0.
 _PAD_BIT = 62
@@ -42,7 +43,8 @@ def split_positions(corpus: Corpus, split: str) -> np.ndarray:
 class FormulaBank:
     """Trees and DFAs of the formulas of ``split``, indexed by position ``0..n-1`` in the split.
 
-    ``transform`` rewrites a raw formula into the one the environment runs (Craft: closer-until);
+    Each formula is first written in the networks' operators (:func:`run_form`); ``transform``
+    then rewrites it into the one the environment runs (Craft: closer-until);
     ``compile`` turns the (transformed) formula of a position into its DFA over ``alphabet``. DFAs
     are compiled lazily, the first time a formula is drawn (:meth:`ensure_compiled`), because a
     Craft corpus of thousands of formulas would otherwise spend minutes in Spot at construction.
@@ -71,16 +73,14 @@ class FormulaBank:
         chosen = set(positions.tolist())
         self.formulas: list[Formula] = []
         self.run_formulas: list[Formula] = []
-        for i in range(len(corpus)):
+        ids = corpus.column("id")
+        for i in range(len(corpus)):  # row order: split order too (positions are increasing)
             f = tree_from_arrays(ops[i], left[i], right[i])
-            g = transform(f) if transform is not None else f
+            g = run_form(f, transform, ids[i], corpus)
             sizes.append(g.size)
             if i in chosen:
                 self.formulas.append(f)
-        # Keep split order (positions are increasing row positions).
-        self.run_formulas = [
-            transform(f) if transform is not None else f for f in self.formulas
-        ]
+                self.run_formulas.append(g)
         needed = max(sizes)
         if max_nodes is None:
             max_nodes = needed
@@ -197,6 +197,26 @@ class FormulaBank:
 
     def dead(self, f: np.ndarray, state: np.ndarray) -> np.ndarray:
         return self._dead[self.state_base[f] + state]
+
+
+def run_form(
+    formula: Formula, transform: Callable[[Formula], Formula] | None, row_id: int, corpus: Corpus
+) -> Formula:
+    """The tree an environment serves for a corpus formula: in core operators, then transformed.
+
+    Why here: corpora may hold any operator of Spot's syntax (a formula list written by hand,
+    ``a -> X b``), the networks have sub-networks for ``! & | X F G U`` only, and the rewrite
+    (:meth:`ltl_datagen.formula.Formula.to_core`) keeps the language, so the corpus's DFA stays
+    right. Done once per corpus formula at construction, never per step; a formula already in
+    core operators costs one walk over its tree.
+    """
+    try:
+        core = formula.to_core()
+    except UnsupportedFormulaError as exc:
+        raise FormulaTransformError(
+            f"corpus {corpus.path or '<in memory>'}, formula id {row_id}: {exc}"
+        ) from None
+    return transform(core) if transform is not None else core
 
 
 def _grow(a: np.ndarray, size: int) -> np.ndarray:

@@ -366,5 +366,7 @@ class FormulaVectorEnv(VectorEnv):
         return self.bank.formulas[int(self.f[env_index])]
 
     def run_formula(self, env_index: int = 0) -> Formula:
-        """The formula the DFA of environment ``env_index`` runs (Craft: after closer-until)."""
+        """The formula the observation shows and the DFA of environment ``env_index`` runs: the
+        corpus formula in ``! & | X F G U`` (:func:`ltl_envs.formulas.run_form`; Craft: then
+        closer-until)."""
         return self.bank.run_formulas[int(self.f[env_index])]

@@ -2,7 +2,8 @@
 
 Each object kind has a colour and a letter; the robot is a dark disc with a notch towards its
 direction; held items and the bin's contents are listed below the grid, then the formula (raw and
-as the DFA runs it, after closer-until) and the step, DFA state and last reward.
+as the DFA runs it, after closer-until) and the step, DFA state and last reward. :func:`text`
+is the same grid as lines of characters, for terminals (``ltl-agent run``).
 """
 
 from __future__ import annotations
@@ -27,6 +28,8 @@ COLOURS = {
 LETTERS = {"tree": "T", "toolshed": "S", "workbench": "W", "factory": "F", "bin": "B",
            "gold": "g", "grass": "r", "silver": "s", "gem": "m"}
 _NOTCH = {0: (0, -1), 1: (0, 1), 2: (-1, 0), 3: (1, 0)}
+#: The robot in :func:`text`, pointing in its direction (up, down, left, right).
+ROBOT_TEXT = "^v<>"
 
 
 def draw(env: CraftVectorEnv, i: int) -> np.ndarray:
@@ -71,3 +74,14 @@ def draw(env: CraftVectorEnv, i: int) -> np.ndarray:
         d.text((6, y), line, fill=(0, 0, 0), font=font)
         y += 15
     return np.asarray(img, dtype=np.uint8)
+
+
+def text(env: CraftVectorEnv, i: int) -> list[str]:
+    """Environment ``i``'s grid as text rows: ``#`` wall, ``.`` free, :data:`LETTERS` for objects
+    (a resource only while it lies on its cell), the robot as :data:`ROBOT_TEXT`."""
+    cells = ["#" if wall else "." for wall in W.WALL]
+    for k, name in enumerate(W.OBJECTS):
+        if k < W.FIXED or env.status[i, k - W.FIXED] == 0:
+            cells[int(env.objects[i, k])] = LETTERS[name]
+    cells[int(env.pos[i])] = ROBOT_TEXT[int(env.dir[i])]
+    return ["".join(cells[r * W.SIZE : (r + 1) * W.SIZE]) for r in range(W.SIZE)]

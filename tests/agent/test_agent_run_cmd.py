@@ -1,0 +1,125 @@
+"""``ltl-agent run``: a typed formula executed zero-shot; the printed trace is checked against the
+formula's own DFA (recompiled with ltl-datagen), and each user error is one line with exit 1."""
+
+from __future__ import annotations
+
+import re
+
+import pytest
+from click.testing import CliRunner
+
+from ltl_agent.cli import main
+from ltl_agent.config import A2CConfig
+from ltl_agent.train import train
+from ltl_datagen import CRAFT, SYMBOL, compile_formula, parse
+from ltl_datagen.automaton import domain_propositions
+from ltl_envs.craft.world import ALPHABET
+
+_SYMBOL_STEP = re.compile(r"^\s*(\d+)\s+(\d+)\s+([+-]\d+\.\d+)\s+\{(.*)\}$")
+_CRAFT_STEP = re.compile(
+    r"^\s*(\d+)\s+(up|down|left|right|use)\s+\((\d),(\d)\)\s+(\S+)\s+(\d+)\s+([+-]\d+\.\d+)"
+    r"\s+\{(.*)\}$"
+)
+
+
+def _tiny_run(corpus, out, num_envs: int):
+    config = A2CConfig(num_envs=num_envs, total_env_steps=num_envs * 15, eval_interval=0,
+                       log_interval=1, threads=1)
+    return train(corpus, out, config, progress=False, log=lambda m: None)
+
+
+@pytest.fixture(scope="module")
+def symbol_run(symbol_corpus, tmp_path_factory):
+    return _tiny_run(symbol_corpus, tmp_path_factory.mktemp("run") / "symbol", 16)
+
+
+@pytest.fixture(scope="module")
+def craft_run(craft_corpus, tmp_path_factory):
+    return _tiny_run(craft_corpus, tmp_path_factory.mktemp("run") / "craft", 4)
+
+
+def _invoke(*args: str):
+    return CliRunner().invoke(main, ["run", *map(str, args)])
+
+
+def _steps(lines: list[str], pattern: re.Pattern) -> list[re.Match]:
+    return [m for m in map(pattern.match, lines) if m]
+
+
+def _sets(text: str) -> set[str]:
+    return {p for p in text.split(", ") if p}
+
+
+@pytest.mark.parametrize("text", [
+    "G(a -> X b) & F c", "F a | F !a", "a R b", "X[!] a & (b <-> c)", "!a W (b xor c)",
+])
+def test_printed_trace_is_what_the_formulas_dfa_reads(symbol_run, text):
+    r = _invoke(symbol_run, text, "--horizon", "6")
+    assert r.exit_code == 0, r.output
+    lines = r.output.splitlines()
+    steps = _steps(lines, _SYMBOL_STEP)
+    assert steps and [int(m[1]) for m in steps] == list(range(1, len(steps) + 1))
+    f = parse(text, SYMBOL)
+    dfa = compile_formula(f, domain_propositions(f, SYMBOL))  # the env's (the corpus's) DFA
+    state = 0
+    for m in steps:  # the printed DFA states are the original formula's, step by step
+        state = int(dfa.table[state, dfa.encode(_sets(m[4]))])
+        assert int(m[2]) == state
+    verdict = lines[-1]
+    trace = [_sets(m[4]) for m in steps]
+    assert verdict.startswith("accepted: ")
+    assert (verdict == "accepted: yes") == dfa.accepts(trace)
+    if verdict == "accepted: yes":
+        assert len(steps) == 6  # success is judged at the horizon
+    if not f.operators() <= {"!", "&", "|", "X", "F", "G", "U"}:
+        assert f"network reads: {f.to_core()}" in lines
+    ratio = float(re.search(r"acceptance ratio: (\S+) at T=6", r.output)[1])
+    assert 0 < ratio <= 1
+
+
+def test_a_formula_any_trace_satisfies_is_accepted(symbol_run):
+    r = _invoke(symbol_run, "F a | F !a")
+    assert r.exit_code == 0, r.output
+    assert r.output.splitlines()[-1] == "accepted: yes"
+    assert len(_steps(r.output.splitlines(), _SYMBOL_STEP)) == 15  # the run's horizon
+
+
+def test_craft_run_prints_the_map_and_positions(craft_run):
+    r = _invoke(craft_run, "F(gem -> tree) & F silver", "--map-seed", "3", "--seed", "1")
+    assert r.exit_code == 0, r.output
+    lines = r.output.splitlines()
+    at = lines.index(next(line for line in lines if line.startswith("map (")))
+    grid = [row.strip() for row in lines[at + 1 : at + 8]]
+    assert grid[0] == "#######" and sum(row.count(c) for row in grid for c in "^v<>") == 1
+    steps = _steps(lines, _CRAFT_STEP)
+    assert steps and all(1 <= int(m[3]) <= 5 and 1 <= int(m[4]) <= 5 for m in steps)
+    served = parse(next(line for line in lines if line.startswith("network reads: "))[15:])
+    used = served.propositions()
+    dfa = compile_formula(served, tuple(p for p in ALPHABET if p in used))
+    trace = [_sets(m[8]) for m in steps]
+    assert (lines[-1] == "accepted: yes") == dfa.accepts(trace)
+    assert set().union(*trace) <= set(CRAFT.propositions) | used
+
+
+@pytest.mark.parametrize("which,text,extra,message", [
+    ("symbol", "F z", [], "names 'z', not propositions of the symbol domain"),
+    ("symbol", "G(a ->", [], "malformed formula 'G(a ->' at column"),
+    ("symbol", "a & X[!] !a & X[!] a", [], "accepts no trace of 15 steps"),
+    ("symbol", "true", [], "names no proposition"),
+    ("symbol", "F a", ["--map-seed", "1"], "map seed is for Craft runs"),
+    ("craft", "F a & G b", [], "is a craft run, but 'F a & G b' is a symbol formula"),
+])
+def test_errors_are_one_line_with_exit_1(symbol_run, craft_run, which, text, extra, message):
+    run = symbol_run if which == "symbol" else craft_run
+    r = _invoke(run, text, *extra)
+    assert r.exit_code == 1, r.output
+    assert message in r.output and "Traceback" not in r.output
+    assert r.output.count("\n") == 1 and r.output.startswith("Error: ")
+
+
+def test_missing_run_is_a_one_line_error_and_a_bad_horizon_a_usage_error(symbol_run, tmp_path):
+    r = _invoke(tmp_path / "nothing", "F a")
+    assert r.exit_code == 1 and r.output.startswith("Error: no checkpoint at")
+    assert r.output.count("\n") == 1
+    r = _invoke(symbol_run, "F a", "--horizon", "0")
+    assert r.exit_code == 2 and "--horizon" in r.output and "Traceback" not in r.output
