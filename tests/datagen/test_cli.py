@@ -61,13 +61,13 @@ def test_stats_table_and_json(small_corpus):
     c = read_corpus(small_corpus)
     for s in data["splits"]:
         # the reported share is exactly what the reported trace achieves
-        trace = np.array([s["blind_trace"]])
+        trace = np.array([s["blind"]["trace"]])
         recs = list(c.records(s["split"]))
         solved = sum(
             bool(r.dfa.accepting[r.dfa.run(r.dfa.local_valuations(trace, c.domain))][0])
             for r in recs
         )
-        assert len(s["blind_trace"]) == 15 and s["blind_share"] == solved / len(recs)
+        assert len(s["blind"]["trace"]) == 15 and s["blind"]["share"] == solved / len(recs)
 
 
 def test_stats_on_a_corrupt_file(tmp_path):

@@ -20,6 +20,26 @@ def _size_range(text: str) -> tuple[int, int]:
     return lo, hi
 
 
+def _blind_cap(text: str, domain: str) -> float | None:
+    """``--blind-cap``: a share in (0, 1], ``none``, or ``auto`` (the domain's default)."""
+    from .config import DEFAULT_BLIND_CAP
+
+    word = text.strip().lower()
+    if word == "auto":
+        return DEFAULT_BLIND_CAP[domain]
+    if word == "none":
+        return None
+    try:
+        share = float(word)
+    except ValueError:
+        share = float("nan")
+    if not 0 < share <= 1:
+        raise click.BadParameter(
+            f"{text!r} is not a share in (0, 1], 'none' or 'auto'", param_hint="--blind-cap"
+        )
+    return share
+
+
 def _run(fn, *args, **kwargs):
     """Call ``fn``; this package's errors become click's one-line ``Error: ...`` and exit 1."""
     try:
@@ -110,6 +130,15 @@ def main() -> None:
     "(formula-blind agents then score far lower; generation is slower).",
 )
 @click.option(
+    "--blind-cap",
+    default="auto",
+    show_default=True,
+    metavar="SHARE|none|auto",
+    help="Refuse a formula if, with it, one two-piece trace u^i v^(T-i) would solve more than "
+    "this share of its split (no formula-blind shortcut; 'auto': 0.1 for symbol, none for "
+    "craft).",
+)
+@click.option(
     "--diversity-samples",
     type=click.IntRange(min=1),
     default=100,
@@ -148,7 +177,7 @@ def main() -> None:
     "-j",
     "--jobs",
     type=int,
-    default=1,
+    default=-1,
     show_default=True,
     help="Parallel workers, or -1 for all cores (loky backend). Output does not depend on it.",
 )
@@ -173,6 +202,7 @@ def make(
     max_accept_ratio,
     reject_constant,
     reject_two_piece,
+    blind_cap,
     diversity_samples,
     max_overlap,
     mutation_tries,
@@ -187,7 +217,8 @@ def make(
     """Generate a corpus: train, test-in, and out-of-domain test splits in one Parquet file."""
     from tqdm import tqdm
 
-    from .generate import GenerationConfig, find_solvability, make_corpus, parts_folder
+    from .config import GenerationConfig
+    from .generate import find_solvability, make_corpus, parts_folder
     from .hardness import HardnessConfig
     from .mutation import DiversityConfig
 
@@ -223,6 +254,7 @@ def make(
         batch_size=batch_size,
         craft_maps=craft_maps,
         solvability=solvability,
+        blind_cap=_blind_cap(blind_cap, domain),
     )
     if n_train % 2:
         click.echo(

@@ -18,40 +18,33 @@ all constant sequences in batched numpy (:mod:`bitparallel`, exact LTLf), and on
 
 from __future__ import annotations
 
-import hashlib
 import importlib.metadata
-import itertools
-import json
 import shutil
 import time
-import warnings
 import zlib
-from collections import Counter
+from collections import Counter, deque
 from collections.abc import Callable, Iterator
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+from joblib import effective_n_jobs
 
-from .bitparallel import batch_constant_accepted
+from .automaton import DFA
+from .bitparallel import batch_constant_accepted, evaluate, traces_to_masks
+from .blind import ProbeCap, make_probes, probe_solved, split_bound, stack_dfas
+from .config import GenerationConfig, SplitSpec
 from .corpus import FormulaRecord, write_corpus
 from .domains import Domain, get_domain
 from .errors import GenerationError, LtlDatagenError, first_line
 from .formula import Formula
-from .hardness import HardnessConfig, Verdict, judge
-from .mutation import DiversityConfig, find_partner
+from .hardness import Verdict, judge
+from .mutation import find_partner
 from .shards import ShardStore
 from .trees import sample_trees, tree_counts
 
 SOLVABILITY_GROUP = "ltl_datagen.solvability"
-
-#: Largest formula (operators + propositions) a size range may ask for. Why a bound at all: Spot's
-#: translation is exponential in the worst case and random formulas start to hit it past about 30
-#: elements. Measured on the 2-core development machine, one 8,192-candidate Symbol task takes
-#: about 2 s at 26-30 elements, 49 s at 36-40 and over 150 s at 41-50; a 256-candidate task at
-#: 81-100 did not finish in 100 s. The paper's largest test formulas have 20 elements.
-MAX_ELEMENTS = 30
 
 #: A split that has not accepted a single formula after this many candidates gives up with a
 #: :class:`GenerationError`. Why this number: candidates per formula, measured on test-1-10 (the
@@ -67,116 +60,6 @@ MAX_CANDIDATES_WITHOUT_FORMULA = 10_000_000
 _NOT_REJECTIONS = frozenset(
     {"candidates", "spot_calls", "cached_rejections", "hard", "mutants", "not_diverse"}
 )
-
-
-@dataclass(frozen=True)
-class SplitSpec:
-    """One split to generate: its name, size range and how many formulas it holds."""
-
-    name: str
-    size_range: tuple[int, int]
-    target: int
-    pairs: bool = False
-
-
-@dataclass(frozen=True)
-class GenerationConfig:
-    """Every knob of ``ltl-datagen make``; all of it goes into the corpus metadata."""
-
-    domain: str = "symbol"
-    n_train: int = 10_000
-    n_test: int = 1_000
-    seed: int = 0
-    train_sizes: tuple[int, int] = (1, 10)
-    test_sizes: tuple[tuple[int, int], ...] = ((1, 10), (11, 15), (16, 20))
-    size_prior: str = "uniform"
-    hardness: HardnessConfig = field(default_factory=HardnessConfig)
-    diversity: DiversityConfig = field(default_factory=DiversityConfig)
-    batch_size: int = 8192
-    craft_maps: int = 4
-    solvability: str | None = None  # "module:function" of the solvability check, if any
-    max_tasks_per_split: int = 20_000  # a split that cannot fill stops here (shortfall reported)
-
-    def __post_init__(self) -> None:
-        if self.size_prior not in ("uniform", "trees"):
-            raise LtlDatagenError(
-                f"size prior must be 'uniform' or 'trees', not {self.size_prior!r}"
-            )
-        for lo, hi in (self.train_sizes, *self.test_sizes):
-            if not 1 <= lo <= hi:
-                raise LtlDatagenError(f"size range {lo}-{hi} is empty or starts below 1")
-            if hi > MAX_ELEMENTS:
-                raise LtlDatagenError(
-                    f"size range {lo}-{hi} goes above {MAX_ELEMENTS} elements, the largest this "
-                    "generator supports (Spot's translation time explodes on larger formulas)"
-                )
-        _check_disjoint(self.test_sizes)
-        if self.n_train < 0 or self.n_test < 0:
-            raise LtlDatagenError("set sizes must be non-negative")
-        if self.batch_size < 1:
-            raise LtlDatagenError("batch size must be positive")
-        if not isinstance(self.seed, int) or self.seed < 0:
-            raise LtlDatagenError(f"seed must be a non-negative integer, not {self.seed!r}")
-        _check_feasible(self.hardness, get_domain(self.domain))
-
-    def to_dict(self) -> dict[str, Any]:
-        d = asdict(self)
-        d["train_sizes"] = list(self.train_sizes)
-        d["test_sizes"] = [list(r) for r in self.test_sizes]
-        return d
-
-    def fingerprint(self) -> str:
-        return hashlib.sha256(json.dumps(self.to_dict(), sort_keys=True).encode()).hexdigest()[:16]
-
-    def splits(self) -> list[SplitSpec]:
-        specs = [SplitSpec("train", self.train_sizes, self.n_train, pairs=True)]
-        specs += [SplitSpec(f"test-{lo}-{hi}", (lo, hi), self.n_test) for lo, hi in self.test_sizes]
-        return specs
-
-
-def _check_disjoint(ranges: tuple[tuple[int, int], ...]) -> None:
-    """Out-of-domain test ranges must not repeat or overlap.
-
-    A repeated range would give two splits one name and one set of shard files (the second
-    silently replacing the first); overlapping ones would measure the same sizes twice.
-    """
-    ordered = sorted(ranges)
-    for (lo1, hi1), (lo2, hi2) in itertools.pairwise(ordered):
-        if (lo1, hi1) == (lo2, hi2):
-            raise LtlDatagenError(f"test size range {lo1}-{hi1} is given twice")
-        if lo2 <= hi1:
-            raise LtlDatagenError(
-                f"test size ranges {lo1}-{hi1} and {lo2}-{hi2} overlap; each out-of-domain "
-                "split needs sizes of its own"
-            )
-
-
-def _check_feasible(hard: HardnessConfig, domain: Domain) -> None:
-    """Refuse hardness settings that no formula can pass, before any work is done."""
-    if not 1 <= hard.horizon <= 31:
-        raise LtlDatagenError(f"horizon must be in 1..31, not {hard.horizon}")
-    if not 0 <= hard.max_accept_ratio <= 1:  # also refuses nan
-        raise LtlDatagenError(
-            f"max accept ratio must be in [0, 1], not {hard.max_accept_ratio}"
-        )
-    bits = domain.k * hard.horizon
-    if hard.max_accept_ratio < 2.0**-bits:
-        # An accepted formula accepts at least one of the 2**bits traces.
-        raise GenerationError(
-            f"--max-accept-ratio {hard.max_accept_ratio:g} is below the smallest non-zero "
-            f"acceptance ratio at horizon {hard.horizon} over {domain.k} propositions "
-            f"(1/2^{bits} = {2.0**-bits:.3g}): no formula can pass"
-        )
-    if hard.reject_constant and hard.horizon == 1:
-        raise GenerationError(
-            "with --horizon 1 every trace is a constant sequence, so the constant-sequence "
-            "filter rejects every formula: raise --horizon or pass --allow-constant"
-        )
-    if hard.reject_two_piece and hard.horizon <= 2:
-        raise GenerationError(
-            f"with --horizon {hard.horizon} every trace is a two-piece sequence, so "
-            "--reject-two-piece rejects every formula: raise --horizon or pass --allow-two-piece"
-        )
 
 
 def _top_rejections(stats: Counter, n: int = 3) -> str:
@@ -230,11 +113,16 @@ def run_task(
     task: int,
     exclude: frozenset[str] = frozenset(),
     exclude_skeletons: frozenset[str] = frozenset(),
+    banned: np.ndarray | None = None,
 ) -> dict:
     """Generate one task's accepted formulas (pairs for train). Pure function of its inputs.
 
     ``exclude``/``exclude_skeletons`` (training formulas and their skeletons, for the test
     splits) are skipped before any automaton is built; the coordinator enforces them again.
+    ``banned`` are indices of blind probe traces (:func:`.blind.make_probes`) already full under
+    the split's cap: a formula that accepts one would be refused by the coordinator whatever
+    else happens, so it is dropped here, before Spot (bit-parallel, exact) or, for a mutant,
+    before it is kept as a partner.
     """
     domain = get_domain(config.domain)
     hard = config.hardness
@@ -255,6 +143,24 @@ def run_task(
     timing["constant_filter_s"] += t2 - t1
     stats["candidates"] = len(batch)
     stats["constant_rejected"] = int((~survive).sum())
+    probes = make_probes(domain, hard.horizon)
+    banned = np.zeros(0, dtype=np.int64) if banned is None else np.asarray(banned, np.int64)
+    if banned.size and survive.any():
+        idx = np.flatnonzero(survive)
+        hit = _accepts_any(batch.take(idx), probes.traces(banned), domain, hard.horizon)
+        survive[idx[hit]] = False
+        stats["rejected: accepts a full blind probe"] += int(hit.sum())
+    timing["constant_filter_s"] += time.perf_counter() - t2
+
+    def blocked(v: Verdict) -> bool:
+        """A mutant accepts a probe that is full under the cap (counted)."""
+        if not banned.size:
+            return False
+        st = stack_dfas([(v.dfa.propositions, v.dfa.table, v.dfa.accepting)], domain)
+        if not probe_solved(st, probes)[0, banned].any():
+            return False
+        stats["rejected: mutant accepts a full blind probe"] += 1
+        return True
 
     def unsolvable(f: Formula) -> bool:
         """The Craft check (if any) rejects ``f``; counted and timed in the task's stats."""
@@ -306,7 +212,7 @@ def run_task(
         partner = find_partner(
             verdict, split.size_range, domain, hard, config.diversity, rng, seen, sub
         )
-        while partner is not None and unsolvable(partner.formula):
+        while partner is not None and (blocked(partner) or unsolvable(partner.formula)):
             seen.add(str(partner.formula))
             partner = find_partner(
                 verdict, split.size_range, domain, hard, config.diversity, rng, seen, sub
@@ -323,6 +229,19 @@ def run_task(
     return {"task": task, "items": items, "stats": dict(stats), "timing": dict(timing)}
 
 
+#: Probe traces evaluated per bit-parallel pass (bounds the (nodes, trees, traces) array).
+_PROBE_BATCH = 512
+
+
+def _accepts_any(batch, traces: np.ndarray, domain: Domain, horizon: int) -> np.ndarray:
+    """Whether each tree accepts at least one of ``traces`` (exact LTLf, no automaton)."""
+    out = np.zeros(len(batch), dtype=bool)
+    for lo in range(0, len(traces), _PROBE_BATCH):
+        masks = traces_to_masks(traces[lo : lo + _PROBE_BATCH], domain.k)
+        out |= evaluate(batch, masks, horizon, domain).any(axis=1)
+    return out
+
+
 def _stable_seed(seed: int, canonical: str) -> int:
     return (seed * 1_000_003 + zlib.crc32(canonical.encode())) % 2**32
 
@@ -336,10 +255,6 @@ def _row(v: Verdict) -> dict[str, Any]:
     return row
 
 
-def _return_shard(result: dict) -> dict:
-    return result
-
-
 # ----------------------------------------------------------------------------- driver
 @dataclass
 class SplitResult:
@@ -350,44 +265,95 @@ class SplitResult:
     wall_s: float
 
 
+class _Done:
+    """A finished result with a future's interface (shards read back, work run inline)."""
+
+    def __init__(self, value: dict) -> None:
+        self.value = value
+
+    def result(self) -> dict:
+        return self.value
+
+    def cancel(self) -> bool:
+        return False
+
+
+class TaskPool:
+    """Where tasks run: inline (one worker), a loky process pool, or a dask cluster.
+
+    Only :meth:`submit` and :attr:`window` (how many tasks to keep in flight: twice the workers,
+    as joblib's ``pre_dispatch``) differ; results are always taken back in task order by
+    :func:`_task_stream`, so the corpus does not depend on which pool ran them.
+    """
+
+    def __init__(self, backend: str, jobs: int, client=None) -> None:
+        self.client = client
+        self.executor = None
+        self.window = 1
+        if client is not None:
+            self.window = 2 * max(1, sum(client.nthreads().values()))
+        elif backend == "loky" and effective_n_jobs(jobs) > 1:
+            from joblib.externals.loky import get_reusable_executor
+
+            self.executor = get_reusable_executor(max_workers=effective_n_jobs(jobs))
+            self.window = 2 * effective_n_jobs(jobs)
+
+    def submit(self, fn: Callable[..., dict], *args: Any):
+        if self.client is not None:
+            return self.client.submit(fn, *args, pure=False)
+        if self.executor is not None:
+            return self.executor.submit(fn, *args)
+        return _Done(fn(*args))
+
+
 def _task_stream(
-    parallel,
+    pool: TaskPool,
     config: GenerationConfig,
     spec: SplitSpec,
     index: int,
     store: ShardStore,
     exclude: frozenset[str],
     exclude_skeletons: frozenset[str],
+    banned: Callable[[], np.ndarray],
 ) -> Iterator[tuple[dict, bool]]:
-    from joblib import delayed
+    """Task results in task order, ``(result, read_from_a_shard)``.
 
-    cached: list[bool] = []
-
-    def jobs():
-        for task in itertools.count():
-            hit = store.load(spec.name, task)
-            cached.append(hit is not None)
-            yield (
-                delayed(_return_shard)(hit)
-                if hit is not None
-                else delayed(run_task)(config, spec, index, task, exclude, exclude_skeletons)
-            )
-
-    results = parallel(jobs())
+    Task ``t`` is given ``banned()`` as it stood once exactly ``max(0, t - cap_lag)`` tasks had
+    been consumed: the probes the blind cap had filled by then. That is a function of the seed and
+    options alone, so workers may skip what the cap would refuse anyway without the corpus
+    depending on how many workers there are. It is why task ``t`` waits for ``t - cap_lag``
+    results before it is dispatched (at most ``cap_lag + 1`` tasks in flight).
+    """
+    lag = config.cap_lag
+    pending: deque[tuple[Any, bool]] = deque()
+    snapshots = {0: banned()}  # consumed count -> banned probes at that point
+    next_task = consumed = 0
     try:
-        for task, result in enumerate(results):
-            yield result, cached[task]
+        while True:
+            while len(pending) < pool.window and next_task - lag <= consumed:
+                hit = store.load(spec.name, next_task)
+                if hit is not None:
+                    pending.append((_Done(hit), True))
+                else:
+                    snap = snapshots[max(0, next_task - lag)]
+                    pending.append((pool.submit(
+                        run_task, config, spec, index, next_task, exclude, exclude_skeletons, snap
+                    ), False))
+                next_task += 1
+            future, cached = pending.popleft()
+            yield future.result(), cached
+            consumed += 1
+            snapshots[consumed] = banned()
+            for c in [c for c in snapshots if c < next_task - lag]:
+                del snapshots[c]
     finally:
-        with warnings.catch_warnings():
-            # Tasks dispatched past the end of a split are cancelled on purpose.
-            warnings.filterwarnings(
-                "ignore", message=".*(cancelled|not used)", category=UserWarning
-            )
-            results.close()
+        # Tasks dispatched past the end of a split are not needed.
+        for future, _ in pending:
+            future.cancel()
 
 
 def generate_split(
-    parallel,
+    pool: TaskPool,
     config: GenerationConfig,
     spec: SplitSpec,
     index: int,
@@ -407,8 +373,11 @@ def generate_split(
         if spec.target == 0:
             return SplitResult(rows, stats, timing, 0, 0.0)
         train = frozenset(seen) if spec.name != "train" else frozenset()
+        cap = _probe_cap(config, spec.target)
+        no_probes = np.zeros(0, dtype=np.int64)
         stream = _task_stream(
-            parallel, config, spec, index, store, train, frozenset(excluded_skeletons)
+            pool, config, spec, index, store, train, frozenset(excluded_skeletons),
+            (lambda: no_probes) if cap is None else cap.saturated,
         )
         for result, cached in stream:
             tasks += 1
@@ -417,6 +386,8 @@ def generate_split(
             stats.update(result["stats"])
             timing.update(result["timing"])
             items = result["items"]
+            tc = time.perf_counter()
+            solved = cap.solved(items) if cap is not None and items else None
             group = 2 if spec.pairs else 1
             for j in range(0, len(items), group):
                 members = items[j : j + group]
@@ -429,6 +400,9 @@ def generate_split(
                     continue
                 room = spec.target - len(rows)
                 members = members[:room]
+                if solved is not None and not cap.admit(solved[j : j + len(members)]):
+                    stats["dropped: a blind probe trace would exceed the cap"] += len(members)
+                    continue
                 pair_id = len(rows) // 2 if spec.pairs else -1
                 for k, m in enumerate(members):
                     rows.append({**m, "pair_id": pair_id, "mutant": spec.pairs and k == 1})
@@ -437,6 +411,7 @@ def generate_split(
                     bar.update(len(members))
                 if len(rows) >= spec.target:
                     break
+            timing["blind_cap_s"] += time.perf_counter() - tc
             if bar is not None:
                 bar.set_postfix(
                     tried=_si(stats["candidates"]), spot=_si(stats["spot_calls"]), refresh=False
@@ -453,6 +428,12 @@ def generate_split(
     if not rows:  # a split asked for stopped at max_tasks_per_split with nothing (tiny batches)
         raise _hopeless(spec, stats, tasks)
     return SplitResult(rows, stats, timing, tasks, time.perf_counter() - start)
+
+
+def _probe_cap(config: GenerationConfig, target: int) -> ProbeCap | None:
+    if config.blind_cap is None:
+        return None
+    return ProbeCap(config.blind_cap, target, get_domain(config.domain), config.hardness.horizon)
 
 
 def _si(x: float) -> str:
@@ -495,7 +476,7 @@ def make_corpus(
         store = ShardStore(work_dir or parts_folder(output), config, resume)
         start = time.perf_counter()
         try:
-            results = _generate(config, store, jobs, backend, progress)
+            results = _generate(config, store, TaskPool(backend, jobs, client), progress)
         except GenerationError:
             shutil.rmtree(store.root, ignore_errors=True)
             raise
@@ -506,7 +487,9 @@ def make_corpus(
         if client is not None:
             client.close()
     rows = _assemble(config, results)
+    blind = _blind_bounds(config, rows)
     stats = _stats(config, results, time.perf_counter() - start, jobs, backend)
+    stats["blind"] = blind
     params = config.to_dict()
     try:
         write_corpus(output, rows, domain, config.hardness.horizon, params=params, stats=stats)
@@ -551,33 +534,41 @@ def _connect(backend: str, scheduler: str | None):
 def _generate(
     config: GenerationConfig,
     store: ShardStore,
-    jobs: int,
-    backend: str,
+    pool: TaskPool,
     progress: Callable[..., Any] | None,
 ) -> dict[str, SplitResult]:
     """Every split in order, each from its own ordered task stream."""
-    from joblib import Parallel, parallel_config
-
     seen: set[str] = set()
     results: dict[str, SplitResult] = {}
-    with parallel_config(backend=backend, n_jobs=jobs if backend == "loky" else -1):
-        train_skeletons: set[str] = set()
-        for index, spec in enumerate(config.splits()):
-            # A fresh Parallel per split: a reused one can hand a split results of tasks
-            # cancelled at the end of the previous split (seen with joblib 1.6 generators).
-            parallel = Parallel(return_as="generator", pre_dispatch="2*n_jobs")
-            results[spec.name] = generate_split(
-                parallel, config, spec, index, store, seen, train_skeletons, progress
-            )
-            if spec.name == "train":
-                train_skeletons = {r["skeleton"] for r in results["train"].rows}
+    train_skeletons: set[str] = set()
+    for index, spec in enumerate(config.splits()):
+        results[spec.name] = generate_split(
+            pool, config, spec, index, store, seen, train_skeletons, progress
+        )
+        if spec.name == "train":
+            train_skeletons = {r["skeleton"] for r in results["train"].rows}
     return results
 
 
 def _assemble(config: GenerationConfig, results: dict[str, SplitResult]) -> list[dict]:
     train = results["train"].rows
     rng = np.random.default_rng(np.random.SeedSequence(config.seed, spawn_key=(1_000,)))
-    pick = rng.choice(len(train), size=min(config.n_test, len(train)), replace=False)
+    n_in = min(config.n_test, len(train))
+    cap = _probe_cap(config, n_in)
+    if cap is None:
+        pick = rng.choice(len(train), size=n_in, replace=False)
+    else:
+        # A random subset of a capped train split can exceed the cap by chance: draw in a
+        # random order and skip rows that would lift a probe above it.
+        order = rng.permutation(len(train))
+        solved = cap.solved([train[int(j)] for j in order])
+        pick = []
+        for j, s in zip(order, solved):
+            if len(pick) == n_in:
+                break
+            if cap.admit(s[None]):
+                pick.append(int(j))
+        pick = np.asarray(pick, dtype=np.int64)
     out: list[dict] = []
 
     def add(row: dict, split: str, **kw: Any) -> None:
@@ -604,6 +595,28 @@ def _assemble(config: GenerationConfig, results: dict[str, SplitResult]) -> list
     return out
 
 
+def _blind_bounds(config: GenerationConfig, rows: list[dict]) -> dict[str, Any]:
+    """Per split, the best formula-blind trace ``stats`` finds (:func:`.blind.blind_bound`)."""
+    domain = get_domain(config.domain)
+    by_split: dict[str, list[dict]] = {}
+    for r in rows:
+        by_split.setdefault(r["split"], []).append(r)
+    out: dict[str, Any] = {"cap": config.blind_cap}
+    for name, members in by_split.items():
+        start = time.perf_counter()
+        dfas = [
+            DFA(
+                tuple(r["dfa_props"]),
+                np.asarray(r["dfa_table"]).reshape(r["dfa_states"], -1),
+                np.asarray(r["dfa_accepting"]),
+            )
+            for r in members
+        ]
+        bound = split_bound(dfas, domain, config.hardness.horizon)
+        out[name] = {**bound.to_dict(), "search_s": round(time.perf_counter() - start, 3)}
+    return out
+
+
 def _stats(
     config: GenerationConfig, results: dict[str, SplitResult], wall: float, jobs: int, backend: str
 ) -> dict[str, Any]:
@@ -625,7 +638,7 @@ def _stats(
             per_split[name]["shortfall"] = True
     return {
         "wall_s": round(wall, 3),
-        "jobs": jobs,
+        "jobs": effective_n_jobs(jobs) if backend == "loky" else jobs,
         "backend": backend,
         "solvability": config.solvability or "none (no check registered for this domain)",
         "splits": per_split,

@@ -9,16 +9,14 @@ from __future__ import annotations
 import json
 import shutil
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import pyarrow as pa
 
+from .config import GenerationConfig
 from .corpus import SCHEMA
 from .errors import LtlDatagenError
 from .files import atomic_write_text
-
-if TYPE_CHECKING:
-    from .generate import GenerationConfig
 
 
 class ShardStore:
