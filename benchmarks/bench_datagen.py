@@ -1,7 +1,10 @@
 """Benchmark: `ltl-datagen make` at the issue's scale, printed as one JSON line.
 
-Usage: python benchmarks/bench_datagen.py [--n 10000] [--n-test 1000] [--jobs 2] [--domain symbol]
-       [--keep corpus.parquet]
+Usage: python benchmarks/bench_datagen.py [--n 10000] [--n-test 1000] [--jobs -1] [--domain symbol]
+       [--blind-cap auto|none|SHARE] [--keep corpus.parquet]
+
+The options are ``ltl-datagen make``'s defaults (blind cap per domain, the Craft solvability check
+of ltl-envs when installed), so the figures are those of the command a user types.
 
 Measures wall time, formulas per second, candidates and Spot calls per accepted formula, where the
 CPU time goes (summed over workers), and the peak resident memory of the whole process tree
@@ -21,7 +24,8 @@ from pathlib import Path
 
 import psutil
 
-from ltl_datagen.generate import GenerationConfig, make_corpus
+from ltl_datagen.config import DEFAULT_BLIND_CAP, GenerationConfig
+from ltl_datagen.generate import find_solvability, make_corpus
 
 
 def _tree_rss() -> int:
@@ -37,9 +41,10 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--n", type=int, default=10_000)
     ap.add_argument("--n-test", type=int, default=1_000)
-    ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--jobs", type=int, default=-1)
     ap.add_argument("--domain", default="symbol")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--blind-cap", default="auto")
     ap.add_argument("--keep", type=Path, default=None, help="Also keep the corpus at this path.")
     args = ap.parse_args()
 
@@ -53,7 +58,12 @@ def main() -> None:
 
     sampler = threading.Thread(target=sample, daemon=True)
     sampler.start()
-    cfg = GenerationConfig(domain=args.domain, n_train=args.n, n_test=args.n_test, seed=args.seed)
+    cap = {"auto": DEFAULT_BLIND_CAP[args.domain], "none": None}.get(args.blind_cap)
+    cfg = GenerationConfig(
+        domain=args.domain, n_train=args.n, n_test=args.n_test, seed=args.seed,
+        blind_cap=float(args.blind_cap) if cap is None and args.blind_cap != "none" else cap,
+        solvability=find_solvability(args.domain) if args.domain == "craft" else None,
+    )
     with tempfile.TemporaryDirectory() as tmp:
         start = time.perf_counter()
         out = Path(tmp) / "bench.parquet"
@@ -74,7 +84,8 @@ def main() -> None:
             cpu[k] = round(cpu.get(k, 0.0) + v, 2)
     print(json.dumps({
         "benchmark": "ltl-datagen make",
-        "domain": args.domain, "n_train": args.n, "n_test": args.n_test, "jobs": args.jobs,
+        "domain": args.domain, "n_train": args.n, "n_test": args.n_test, "jobs": stats["jobs"],
+        "blind_cap": cfg.blind_cap,
         "wall_s": round(wall, 1),
         "generated_formulas": formulas,
         "formulas_per_s": round(formulas / wall, 1),
@@ -86,6 +97,7 @@ def main() -> None:
         "per_split": {k: {"formulas": v["formulas"], "wall_s": v["wall_s"],
                           "spot_calls_per_formula": v["spot_calls_per_formula"]}
                       for k, v in splits.items()},
+        "blind_bound": {k: v["share"] for k, v in stats["blind"].items() if k != "cap"},
     }))
 
 

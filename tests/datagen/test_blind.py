@@ -179,3 +179,22 @@ def test_blind_cap_option_values():
         assert result.exit_code == 2 and "--blind-cap" in result.output, bad
     with pytest.raises(LtlDatagenError, match="blind cap"):
         GenerationConfig(blind_cap=0.0)
+
+
+def test_the_default_cap_is_the_domains(tmp_path, monkeypatch):
+    """`make` without --blind-cap caps Symbol at 10% and leaves Craft uncapped (metadata)."""
+    seen = {}
+
+    def fake_make(config, output, **kwargs):
+        seen[config.domain] = config.blind_cap
+        raise LtlDatagenError("stop here")
+
+    monkeypatch.setattr("ltl_datagen.generate.make_corpus", fake_make)
+    for domain in ("symbol", "craft"):
+        result = CliRunner().invoke(
+            main, ["make", "--domain", domain, "-o", str(tmp_path / f"{domain}.parquet")]
+        )
+        assert result.exit_code == 1 and "stop here" in result.output
+    assert seen == {"symbol": 0.1, "craft": None}
+    CliRunner().invoke(main, ["make", "--blind-cap", "none", "-o", str(tmp_path / "n.parquet")])
+    assert seen["symbol"] is None
