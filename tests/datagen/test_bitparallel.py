@@ -47,3 +47,50 @@ def test_renumbered_constant_check_equals_the_full_one():
         fast = batch_constant_accepted(batch, domain, 15)
         assert np.array_equal(full, fast)
         assert 0.5 < full.mean() < 1.0
+
+
+def test_constant_traces_and_masks_by_hand():
+    from ltl_datagen.domains import Domain
+
+    ab = Domain("ab", ("a", "b"), ("!",), ("&",))
+    masks = constant_traces(ab, 3)
+    assert masks.dtype == np.uint32
+    assert masks.tolist() == [[0, 0], [0b111, 0], [0, 0b111], [0b111, 0b111]]
+    # trace (a), (a b), (): a holds at positions 0, 1 (bits 2, 1), b at position 1 (bit 1)
+    got = traces_to_masks(np.array([[1, 3, 0]], dtype=np.uint8), 2)
+    assert got.dtype == np.uint32 and got.tolist() == [[0b110, 0b010]]
+
+
+def test_horizons_outside_1_to_31_are_refused_with_the_range():
+    rng = np.random.default_rng(0)
+    batch = sample_trees(rng.integers(1, 8, 20), SYMBOL, rng)
+    for horizon in (31, 1):
+        traces = rng.integers(0, 32, (4, horizon))
+        got = evaluate(batch, traces_to_masks(traces, SYMBOL.k), horizon, SYMBOL)
+        for i in range(len(batch)):
+            f = batch.to_formula(i, SYMBOL)
+            assert got[i].tolist() == [holds(f, _sets(t, SYMBOL)) for t in traces]
+    message = r"^bit-parallel evaluation supports horizons 1\.\.31$"
+    for horizon in (0, 32):
+        with pytest.raises(ValueError, match=message):
+            evaluate(batch, constant_traces(SYMBOL, 5), horizon, SYMBOL)
+
+
+@pytest.mark.parametrize("ops", [(("!", "Y"), ("&",)), (("!",), ("&", "->"))])
+def test_an_operator_without_a_rule_is_named(ops):
+    from ltl_datagen.domains import Domain
+
+    odd = Domain("odd", ("a", "b"), *ops)
+    rng = np.random.default_rng(0)
+    batch = sample_trees(np.full(50, 7), odd, rng)
+    bad = ops[0][1] if len(ops[0]) > 1 else ops[1][1]
+    with pytest.raises(ValueError, match=f"^no bit-parallel rule for '{bad}'$"):
+        evaluate(batch, constant_traces(odd, 4), 4, odd)
+
+
+def test_an_empty_batch_has_no_constant_answers():
+    from ltl_datagen.bitparallel import batch_constant_accepted
+
+    rng = np.random.default_rng(0)
+    empty = sample_trees(np.array([3]), SYMBOL, rng).take(np.arange(0))
+    assert batch_constant_accepted(empty, SYMBOL, 15).shape == (0,)

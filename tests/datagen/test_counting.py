@@ -53,3 +53,23 @@ def test_ratio_is_exact_for_counts_beyond_int64():
 def test_sampling_an_unsatisfiable_formula_is_a_clear_error():
     with pytest.raises(ValueError, match="accepts no trace"):
         sample_accepted(compile_formula(parse("a & !a")), 5, SYMBOL, 3, seed=0)
+
+
+def test_sampling_is_a_pure_function_of_the_seed():
+    dfa = compile_formula(parse("a U (b & X c)"), ("a", "b", "c"))
+    one = sample_accepted(dfa, 6, SYMBOL, 50, seed=4)
+    assert np.array_equal(one, sample_accepted(dfa, 6, SYMBOL, 50, seed=4))
+    assert not np.array_equal(one, sample_accepted(dfa, 6, SYMBOL, 50, seed=5))
+    # the free propositions d, e too (their coins come from the same seed)
+    free = one >> 3
+    assert np.array_equal(free, sample_accepted(dfa, 6, SYMBOL, 50, seed=4) >> 3)
+    assert free.any()
+
+
+def test_errors_name_the_problem_exactly():
+    dfa = compile_formula(parse("a & b"), ("a", "b"))
+    with pytest.raises(ValueError, match=r"^alphabet of 1 propositions is smaller than the "
+                                         r"DFA's 2$"):
+        count_table(dfa, 3, 1)
+    with pytest.raises(ValueError, match=r"^the formula accepts no trace of this length$"):
+        sample_accepted(compile_formula(parse("a & !a")), 5, SYMBOL, 3, seed=0)

@@ -243,3 +243,80 @@ def test_configs_no_formula_can_pass_are_refused_up_front():
     with pytest.raises(LtlDatagenError, match="seed"):
         GenerationConfig(seed=-1)
     GenerationConfig(hardness=HardnessConfig(horizon=1, reject_constant=False, max_accept_ratio=1))
+
+
+def test_every_formula_is_below_the_documented_ratio_by_an_independent_count(small_corpus):
+    """Not judge() again: the count is redone from the stored DFA by a plain vector recurrence,
+    the ratio compared in exact fractions with the documented 1e-3, and the constant rule checked
+    by the textbook LTLf evaluator."""
+    from fractions import Fraction
+
+    from ltl_datagen.semantics import holds
+
+    c = read_corpus(small_corpus)
+    horizon, k = 15, SYMBOL.k
+    constants = [[{p for i, p in enumerate(SYMBOL.propositions) if v >> i & 1}] * horizon
+                 for v in range(1 << k)]
+    for r in c.records():
+        dfa = r.dfa
+        free = 2 ** (k - len(dfa.propositions))
+        n = [int(a) for a in dfa.accepting]  # traces of length t accepted from each state
+        for _ in range(horizon):
+            n = [free * sum(n[int(d)] for d in dfa.table[s]) for s in range(dfa.n_states)]
+        assert n[0] == r.accepted_count > 0
+        assert Fraction(r.accepted_count, 32**horizon) <= Fraction(1, 1000), r.canonical
+        assert not any(holds(r.formula, t) for t in constants), r.canonical
+        assert dfa.n_states >= 2
+
+
+def _craft_make(tmp_path, name="craft.parquet", **kw):
+    from ltl_datagen.generate import find_solvability
+
+    cfg = GenerationConfig(domain="craft", n_train=2, n_test=1, seed=1, batch_size=2048,
+                           test_sizes=((1, 10),), solvability=find_solvability("craft"), **kw)
+    make_corpus(cfg, tmp_path / name, jobs=1)
+    return cfg, read_corpus(tmp_path / name)
+
+
+@pytest.fixture(scope="module")
+def craft_made(tmp_path_factory):
+    """A tiny Craft corpus made with the registered solvability check (about a second)."""
+    return _craft_make(tmp_path_factory.mktemp("craft"))
+
+
+def _unsolvable_count(corpus) -> int:
+    splits = corpus.meta["stats"]["splits"].values()
+    return sum(s["counters"].get("rejected: unsolvable on sampled maps", 0) for s in splits)
+
+
+def test_a_craft_make_keeps_only_formulas_the_registered_check_solves(craft_made):
+    from ltl_envs.solvability import craft_solvable
+
+    cfg, c = craft_made
+    assert cfg.solvability == "ltl_envs.solvability:craft_solvable"
+    assert c.meta["stats"]["solvability"] == "ltl_envs.solvability:craft_solvable"
+    assert _unsolvable_count(c) >= 1  # with seed 1 the check refuses a hard formula of train
+    for r in c.records():
+        seed = generate._stable_seed(cfg.seed, r.canonical)
+        assert craft_solvable(r.formula, horizon=15, n_maps=cfg.craft_maps, seed=seed)
+
+
+def test_a_formula_the_craft_check_refuses_is_left_out_and_counted(
+    craft_made, tmp_path, monkeypatch
+):
+    import ltl_envs.solvability as solvability
+
+    _, before = craft_made
+    victim = next(before.records("train")).canonical
+    real = solvability.craft_solvable
+    calls: list[tuple[str, int, int]] = []
+
+    def refuse_victim(f, *, horizon, n_maps, seed):
+        calls.append((str(f), horizon, n_maps))
+        return str(f) != victim and real(f, horizon=horizon, n_maps=n_maps, seed=seed)
+
+    monkeypatch.setattr(solvability, "craft_solvable", refuse_victim)
+    _, after = _craft_make(tmp_path, "after.parquet")
+    assert victim not in {r.canonical for r in after.records()}
+    assert _unsolvable_count(after) >= _unsolvable_count(before) + 1
+    assert (victim, 15, 4) in calls and all(h == 15 and m == 4 for _, h, m in calls)

@@ -71,4 +71,78 @@ def test_stats_blind_agent_finds_the_best_two_piece_trace(tmp_path):
     formulas = ["a & X G !a", "a & X G !a & c", "b & X G !b", "!a & X G a & d"]
     write_formula_list(tmp_path / "c.parquet", {"train": formulas}, SYMBOL)
     s = split_stats(read_corpus(tmp_path / "c.parquet"), "train")
-    assert s.blind_share == 0.75  # {a,b,c} then {} solves the first three
+    assert s.blind.share == 0.75  # {a,b,c} then {} solves the first three
+
+
+# Ten literals fixed at positions 0 and 1 (no constant sequence: a, then !a): ratio 2**-10, just
+# below the default 1e-3. Adding the disjoint 15-literal case gives 2**-10 + 2**-15, just above.
+TEN = "a & X !a & b & X !b & c & X !c & d & X !d & e & X !e"
+FIFTEEN = "!a & X a & b & X !b & c & X !c & d & X !d & e & X !e & X X (a & b & c & d & e)"
+
+
+def test_a_ratio_just_below_the_default_threshold_is_accepted_with_its_exact_count():
+    assert HardnessConfig().max_accept_ratio == 1e-3
+    v = judge(parse(TEN), SYMBOL, CFG)
+    assert v.accepted, v.reason
+    assert v.count == 2**65 and v.ratio == 2.0**-10  # 32**15 traces, 10 of 75 bits fixed
+    assert v.rows is not None and v.rows[15][0] == v.count
+
+
+def test_a_ratio_just_above_the_default_threshold_is_rejected():
+    v = judge(parse(f"({TEN}) | ({FIFTEEN})"), SYMBOL, CFG)
+    assert v.reason == "acceptance ratio too high"
+    assert v.count == 2**65 + 2**60 and v.ratio == 2.0**-10 + 2.0**-15
+    assert 1e-3 < v.ratio < 1.01e-3
+
+
+def test_a_ratio_equal_to_the_threshold_is_accepted_and_one_ulp_above_is_not():
+    ratio = 2.0**-10 + 2.0**-15
+    f = parse(f"({TEN}) | ({FIFTEEN})")
+    assert judge(f, SYMBOL, HardnessConfig(max_accept_ratio=ratio)).accepted
+    below = HardnessConfig(max_accept_ratio=float(np.nextafter(ratio, 0)))
+    assert judge(f, SYMBOL, below).reason == "acceptance ratio too high"
+
+
+def test_the_smallest_automaton_allowed_is_two_states():
+    # "a" has 3 states (start, accepting sink, dead sink); a 1-state automaton is "true"/"false"
+    assert judge(parse("a & !a"), SYMBOL, HardnessConfig(reject_constant=False)).reason == (
+        "trivial automaton")
+    v = judge(parse(TEN), SYMBOL, HardnessConfig(min_states=40))
+    assert v.reason == "trivial automaton" and v.dfa is not None and v.dfa.n_states < 40
+    assert judge(parse(TEN), SYMBOL, HardnessConfig(min_states=v.dfa.n_states)).accepted
+
+
+def test_no_accepted_trace_is_its_own_reason_with_a_zero_count():
+    # satisfiable, but only by traces of 16 positions or more (15 strong nexts)
+    no_room = HardnessConfig(reject_constant=False)
+    v = judge(parse("a & " + "X[!] " * 15 + "true"), SYMBOL, no_room)
+    assert v.reason == "no accepted trace" and v.count == 0 and v.ratio == 0.0
+    v = judge(parse("a & " + "X[!] " * 14 + "true"), SYMBOL, no_room)  # exactly 15: a fixed
+    assert v.reason == "acceptance ratio too high" and v.ratio == 0.5
+
+
+def test_constant_acceptance_is_checked_over_the_whole_horizon():
+    from ltl_datagen.automaton import compile_formula
+    from ltl_datagen.hardness import constant_accepted
+
+    # "a" at every one of the first 15 positions, then false: no constant of length 16 or more
+    steps = ["X " * i + "a" for i in range(15)]
+    f = parse(" & ".join([*steps, "X " * 15 + "false"]))
+    dfa = compile_formula(f, ("a",))
+    assert constant_accepted(dfa, 15, SYMBOL)
+    assert not constant_accepted(dfa, 16, SYMBOL)
+    assert not constant_accepted(compile_formula(parse(TEN), SYMBOL.propositions), 15, SYMBOL)
+
+
+def test_rejections_are_cached_by_renaming_and_never_change_the_verdict():
+    from ltl_datagen import hardness
+    from ltl_datagen.hardness import pattern_key
+
+    hardness._REJECTED.clear()  # corpora made earlier in this process may hold the pattern
+    assert pattern_key(parse("F b & G !c")) == pattern_key(parse("F a & G !e"))
+    assert pattern_key(parse("F b & G !c")) != pattern_key(parse("F b & G !b"))
+    first = judge(parse("b & X !b & F c"), SYMBOL, CFG)
+    again = judge(parse("d & X !d & F e"), SYMBOL, CFG)
+    assert first.reason == again.reason == "acceptance ratio too high"
+    assert again.cached and not first.cached and again.dfa is None
+    assert not judge(parse(TEN), SYMBOL, CFG).cached  # accepted formulas are never cached

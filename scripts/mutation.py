@@ -1,0 +1,250 @@
+"""Mutation testing of the modules every result rests on (``nox -s mutation``), with mutmut 3.
+
+mutmut expects one package with its code in ``src/`` and its tests in ``tests/``. This monorepo has
+three, so each module is tested in its own workspace ``build/mutation/<module>/``: a copy of its
+package's ``src/``, a copy of ``tests/``, and a ``pyproject.toml`` whose ``[tool.mutmut]`` names
+that one file and the fast tests that concern it. mutmut then runs those tests once per mutant
+(only the tests that reach the mutated function), one worker, so a module takes minutes, not the
+whole suite per mutant.
+
+A mutant survives when no fast test fails. Some survivors cannot be killed because they do not
+change behaviour (equivalent mutants); each is listed in ``tests/mutation-equivalent.toml`` with a
+one-line reason and left out of the score. The score of a module is
+``killed / (mutants - listed equivalents)``; the target is 90% per module.
+
+Usage::
+
+    python scripts/mutation.py                     # every module of TARGETS
+    python scripts/mutation.py agent.curriculum    # some of them
+    python scripts/mutation.py --list              # the modules and their tests
+"""
+
+from __future__ import annotations
+
+import argparse
+import fnmatch
+import json
+import shutil
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import tomllib
+
+ROOT = Path(__file__).resolve().parent.parent
+WORK = ROOT / "build" / "mutation"
+EQUIVALENTS = ROOT / "tests" / "mutation-equivalent.toml"
+TARGET_SCORE = 0.9
+DATAGEN, ENVS, AGENT = "packages/ltl-datagen/src", "packages/ltl-envs/src", "packages/ltl-agent/src"
+
+#: mutmut exit codes (mutmut/stats.py) counted as a kill: a failing test, an internal pytest
+#: error, or a timeout (the mutant made the tests hang, which a reviewer would notice too).
+KILLED = {1, 3, 24, -24, 36, 152, 255}
+
+
+@dataclass(frozen=True)
+class Target:
+    """One module under mutation: where it lives, the fast tests that check it, and (optionally)
+    which of its functions to mutate, as mutmut's mangled names (``x_<function>``)."""
+
+    src: str
+    module: str  # path inside src/, e.g. "ltl_datagen/counting.py"
+    tests: tuple[str, ...]
+    functions: tuple[str, ...] = ()
+    note: str = ""
+    extra_pytest: tuple[str, ...] = field(default=())
+
+    @property
+    def dotted(self) -> str:
+        return self.module.removesuffix(".py").replace("/", ".")
+
+    def patterns(self) -> list[str]:
+        names = self.functions or ("*",)
+        return [f"{self.dotted}.{f}__mutmut_*" for f in names]
+
+
+TARGETS: dict[str, Target] = {
+    "datagen.counting": Target(DATAGEN, "ltl_datagen/counting.py", (
+        "tests/datagen/test_counting.py", "tests/datagen/test_hardness.py")),
+    "datagen.bitparallel": Target(DATAGEN, "ltl_datagen/bitparallel.py", (
+        "tests/datagen/test_bitparallel.py", "tests/datagen/test_hardness.py")),
+    "datagen.mutation": Target(DATAGEN, "ltl_datagen/mutation.py", (
+        "tests/datagen/test_mutation.py",)),
+    "datagen.hardness": Target(DATAGEN, "ltl_datagen/hardness.py", (
+        "tests/datagen/test_hardness.py", "tests/datagen/test_mutation.py")),
+    "datagen.automaton": Target(DATAGEN, "ltl_datagen/automaton.py", (
+        "tests/datagen/test_automaton.py",)),
+    "datagen.generate": Target(DATAGEN, "ltl_datagen/generate.py", (
+        "tests/datagen/test_generate.py",), functions=("x_run_task", "x_generate_split"),
+        note="the split exclusions: run_task and generate_split only"),
+    "envs.rewards": Target(ENVS, "ltl_envs/rewards.py", (
+        "tests/envs/test_rewards.py", "tests/envs/test_symbol.py")),
+    "envs.vector": Target(ENVS, "ltl_envs/vector.py", (
+        "tests/envs/test_symbol.py", "tests/envs/test_craft.py"), functions=("xǁ*ǁstep",),
+        note="the vector env's step only"),
+    "envs.craft.closer": Target(ENVS, "ltl_envs/craft/closer.py", (
+        "tests/envs/test_rewards.py",
+        "tests/envs/test_craft.py::test_closer_until_rewrites_exactly_the_positive_occurrences",
+        "tests/envs/test_craft.py::test_closer_until_refuses_operators_without_polarity")),
+    "envs.craft.planner": Target(ENVS, "ltl_envs/craft/planner.py", (
+        "tests/envs/test_craft.py",)),
+    "envs.solvability": Target(ENVS, "ltl_envs/solvability.py", (
+        "tests/envs/test_craft.py", "tests/datagen/test_generate.py")),
+    "agent.curriculum": Target(AGENT, "ltl_agent/curriculum.py", (
+        "tests/agent/test_agent_units.py",)),
+    "agent.metrics": Target(AGENT, "ltl_agent/metrics.py", (
+        "tests/agent/test_agent_units.py",)),
+    "agent.evaluate": Target(AGENT, "ltl_agent/evaluate.py", (
+        "tests/agent/test_agent_units.py",), functions=("x_wilson_interval", "x_evaluate_split"),
+        note="the evaluation metrics: success, Wilson interval, mean steps, optimality gap"),
+    "agent.train": Target(AGENT, "ltl_agent/train.py", (
+        "tests/agent/test_agent_units.py",), functions=("x_gae", "x_rollout_and_loss", "x_lr_at"),
+        note="the A2C/GAE loss and the learning-rate schedule"),
+    "agent.checkpoint": Target(AGENT, "ltl_agent/checkpoint.py", (
+        "tests/agent/test_agent_units.py",)),
+}
+
+#: Modules others were still editing when the list of equivalents was made (issue 13): run them
+#: by name (``python scripts/mutation.py datagen.hardness``) once their code has settled.
+DEFAULT_SKIP = ("datagen.hardness", "datagen.automaton", "datagen.generate", "envs.vector",
+                "envs.craft.planner", "envs.solvability")
+
+
+def load_equivalents() -> dict[str, dict[str, str]]:
+    """``{module: {mutant name: reason}}`` from the reviewed list."""
+    data = tomllib.loads(EQUIVALENTS.read_text(encoding="utf-8")) if EQUIVALENTS.exists() else {}
+    out: dict[str, dict[str, str]] = {}
+    for e in data.get("equivalent", []):
+        if not e.get("reason", "").strip():
+            raise SystemExit(f"{EQUIVALENTS}: {e.get('mutant')} has no reason; give one line")
+        out.setdefault(e["module"], {})[e["mutant"]] = e["reason"]
+    return out
+
+
+def _toml_list(items: list[str] | tuple[str, ...]) -> str:
+    return "[" + ", ".join(json.dumps(i) for i in items) + "]"
+
+
+def prepare(name: str, t: Target) -> Path:
+    """A fresh workspace for one module (src copy, tests copy, mutmut and pytest config)."""
+    ws = WORK / name
+    shutil.rmtree(ws, ignore_errors=True)
+    ws.mkdir(parents=True)
+    ignore = shutil.ignore_patterns("__pycache__", "*.pyc")
+    top = t.module.split("/")[0]
+    shutil.copytree(ROOT / t.src / top, ws / "src" / top, ignore=ignore)
+    shutil.copytree(ROOT / "tests", ws / "tests", ignore=ignore)
+    pytest_cfg = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["pytest"]
+    ini = pytest_cfg["ini_options"]
+    (ws / "pyproject.toml").write_text(
+        "[tool.mutmut]\n"
+        f"source_paths = {_toml_list([f'src/{top}'])}\n"
+        f"only_mutate = {_toml_list([f'src/{t.module}'])}\n"
+        f"pytest_add_cli_args_test_selection = {_toml_list(t.tests)}\n"
+        f"pytest_add_cli_args = {_toml_list(['-m', 'not slow', '-p', 'no:cacheprovider', *t.extra_pytest])}\n"  # noqa: E501
+        "process_isolation = \"forkserver\"\n"
+        "use_git_change_detection = false\n\n"
+        "[tool.pytest.ini_options]\n"
+        f"markers = {_toml_list(ini.get('markers', []))}\n"
+        f"filterwarnings = {_toml_list(ini.get('filterwarnings', []))}\n"
+        "addopts = \"--strict-markers\"\n",
+        encoding="utf-8",
+    )
+    return ws
+
+
+def results(ws: Path, t: Target) -> dict[str, int | None]:
+    """Exit code per mutant of the target's functions, from mutmut's ``.meta`` file."""
+    meta = ws / "mutants" / "src" / (t.module + ".meta")
+    codes = json.loads(meta.read_text())["exit_code_by_key"]
+    pats = t.patterns()
+    return {k: v for k, v in codes.items() if any(fnmatch.fnmatchcase(k, p) for p in pats)}
+
+
+def show(ws: Path, mutant: str) -> str:
+    """The mutant's diff, without its header lines."""
+    out = subprocess.run([sys.executable, "-m", "mutmut", "show", mutant], cwd=ws,
+                         capture_output=True, text=True).stdout
+    lines = [x for x in out.splitlines() if x.startswith(("+", "-"))
+             and not x.startswith(("+++", "---"))]
+    return "\n".join("        " + x for x in lines[:6])
+
+
+def run_one(name: str, t: Target, equivalents: dict[str, str], verbose: bool) -> dict:
+    ws = prepare(name, t)
+    start = time.perf_counter()
+    cmd = [str(Path(sys.executable).with_name("mutmut")), "run", "--max-children", "1",
+           *t.patterns()]
+    proc = subprocess.run(cmd, cwd=ws, capture_output=True, text=True)
+    seconds = time.perf_counter() - start
+    (ws / "mutmut-run.log").write_text(proc.stdout + proc.stderr)
+    meta = ws / "mutants" / "src" / (t.module + ".meta")
+    if not meta.exists():
+        tail = "\n".join((proc.stdout + proc.stderr).splitlines()[-15:])
+        return {"module": name, "error": f"mutmut run failed (exit {proc.returncode}):\n{tail}",
+                "seconds": seconds}
+    codes = results(ws, t)
+    killed = sorted(k for k, v in codes.items() if v in KILLED)
+    alive = sorted(k for k, v in codes.items() if v not in KILLED)
+    equivalent = [k for k in alive if k in equivalents]
+    survivors = [k for k in alive if k not in equivalents]
+    stale = sorted(set(equivalents) - set(alive))
+    scored = len(codes) - len(equivalent)
+    score = len(killed) / scored if scored else 1.0
+    print(f"{name:<20} {len(killed):>4} killed / {scored:>4} scored = {score:6.1%}   "
+          f"({len(codes)} mutants, {len(equivalent)} equivalent, {len(survivors)} surviving) "
+          f"in {seconds:.0f} s", flush=True)
+    for k in survivors:
+        status = {0: "survived", None: "not checked", 33: "no tests", 5: "no tests"}.get(
+            codes[k], f"exit {codes[k]}")
+        print(f"    surviving: {k} ({status})")
+        if verbose:
+            print(show(ws, k))
+    for k in stale:
+        print(f"    listed as equivalent but not surviving now (killed, or renumbered after an "
+              f"edit): {k}; review {EQUIVALENTS.name}")
+    return {"module": name, "mutants": len(codes), "killed": len(killed),
+            "equivalent": len(equivalent), "surviving": survivors, "score": score,
+            "seconds": round(seconds, 1), "stale": stale}
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("modules", nargs="*", help=f"default: all but {', '.join(DEFAULT_SKIP)}")
+    p.add_argument("--all", action="store_true", help="every module, those being edited too")
+    p.add_argument("--list", action="store_true", help="print the modules and their tests")
+    p.add_argument("--diff", action="store_true", help="print each survivor's diff")
+    p.add_argument("--json", type=Path, help="also write the summary here")
+    args = p.parse_args(argv)
+    if args.list:
+        for n, t in TARGETS.items():
+            skip = " (not by default)" if n in DEFAULT_SKIP else ""
+            print(f"{n:<20} {t.src}/{t.module}{skip}\n    tests: {' '.join(t.tests)}"
+                  + (f"\n    {t.note}" if t.note else ""))
+        return 0
+    unknown = [m for m in args.modules if m not in TARGETS]
+    if unknown:
+        p.error(f"unknown module(s) {unknown}; choose from {list(TARGETS)}")
+    names = args.modules or [n for n in TARGETS if args.all or n not in DEFAULT_SKIP]
+    equivalents = load_equivalents()
+    summary, t0 = [], time.perf_counter()
+    for n in names:
+        summary.append(run_one(n, TARGETS[n], equivalents.get(n, {}), args.diff))
+        if "error" in summary[-1]:
+            print(f"{n}: {summary[-1]['error']}", flush=True)
+    total = time.perf_counter() - t0
+    print(f"total {total / 60:.1f} min for {len(names)} module(s); workspaces in "
+          f"{WORK.relative_to(ROOT)}/ (mutmut show <mutant> there for a diff)")
+    if args.json:
+        args.json.write_text(json.dumps({"seconds": round(total), "modules": summary}, indent=1))
+    low = [s["module"] for s in summary if "error" in s or s["score"] < TARGET_SCORE]
+    if low:
+        print(f"below {TARGET_SCORE:.0%} (or failed): {', '.join(low)}")
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
