@@ -320,3 +320,23 @@ def test_a_formula_the_craft_check_refuses_is_left_out_and_counted(
     assert victim not in {r.canonical for r in after.records()}
     assert _unsolvable_count(after) >= _unsolvable_count(before) + 1
     assert (victim, 15, 4) in calls and all(h == 15 and m == 4 for _, h, m in calls)
+
+
+def test_a_check_over_its_memory_cap_is_counted_under_its_own_reason(monkeypatch):
+    from collections import Counter
+
+    from ltl_datagen.config import SplitSpec
+    from ltl_datagen.errors import AutomatonTooLarge
+
+    def too_large(f, **kwargs):
+        raise AutomatonTooLarge(str(f), "search layer", 10, 1)
+
+    monkeypatch.setattr("ltl_datagen.generate._load_callable", lambda spec: too_large)
+    cfg = GenerationConfig(n_train=0, n_test=4, batch_size=8192, solvability="any:check")
+    stats: Counter = Counter()
+    for task in range(4):  # about 3 candidates per task pass the filter and reach the check
+        result = run_task(cfg, SplitSpec("test-11-15", (11, 15), 4), 2, task)
+        assert result["items"] == []
+        stats.update(result["stats"])
+    assert stats["rejected: automaton over memory cap"] > 0
+    assert stats["rejected: unsolvable on sampled maps"] == 0 and stats["hard"] == 0

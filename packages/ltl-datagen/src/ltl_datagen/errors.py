@@ -44,6 +44,26 @@ class GenerationError(LtlDatagenError):
     """
 
 
+class AutomatonTooLarge(LtlDatagenError):
+    """Compiling a formula (or searching its product with a world) would pass a memory cap.
+
+    Raised *before* the structure is allocated, from the sizes already known, so that one bad
+    candidate costs a rejection instead of gigabytes. The generator counts it under its own
+    reason (``rejected: automaton over memory cap``), never as "unsolvable" or "too easy". Raised
+    today by the Craft solvability search (``ltl_envs.craft.planner.MAX_SEARCH_STATES``).
+    """
+
+    def __init__(self, formula: str, what: str, size: int, cap: int) -> None:
+        self.formula = formula
+        self.what = what
+        self.size = size
+        self.cap = cap
+        super().__init__(
+            f"automaton of {formula!r} is over the memory cap: {what} would be {size:,} "
+            f"(cap {cap:,}); the formula is rejected"
+        )
+
+
 def first_line(exc: BaseException) -> str:
     """The first line of an exception's message (library messages can run to many lines), for
     the one-line errors this package reports; the type's name when there is no message."""

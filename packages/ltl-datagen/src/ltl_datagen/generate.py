@@ -37,7 +37,7 @@ from .blind import ProbeCap, make_probes, probe_solved, split_bound, stack_dfas
 from .config import GenerationConfig, SplitSpec
 from .corpus import FormulaRecord, write_corpus
 from .domains import Domain, get_domain
-from .errors import GenerationError, LtlDatagenError, first_line
+from .errors import AutomatonTooLarge, GenerationError, LtlDatagenError, first_line
 from .formula import Formula
 from .hardness import Verdict, judge
 from .mutation import find_partner
@@ -167,12 +167,17 @@ def run_task(
         if solvable is None:
             return False
         start = time.perf_counter()
-        ok = solvable(
-            f,
-            horizon=hard.horizon,
-            n_maps=config.craft_maps,
-            seed=_stable_seed(config.seed, str(f)),
-        )
+        try:
+            ok = solvable(
+                f,
+                horizon=hard.horizon,
+                n_maps=config.craft_maps,
+                seed=_stable_seed(config.seed, str(f)),
+            )
+        except AutomatonTooLarge:
+            timing["solvability_s"] += time.perf_counter() - start
+            stats["rejected: automaton over memory cap"] += 1
+            return True
         timing["solvability_s"] += time.perf_counter() - start
         if not ok:
             stats["rejected: unsolvable on sampled maps"] += 1

@@ -4,6 +4,14 @@ Registered as the ``craft`` entry point of the ``ltl_datagen.solvability`` group
 finds it without importing ltl-envs (DESIGN.md section 3). A formula enters a Craft corpus only if,
 with closer-until applied, the exact planner solves it within the horizon on at least one of
 ``n_maps`` random maps.
+
+The search is :func:`~ltl_envs.craft.planner.solvable`: one forward search over all maps for a
+yes/no, which decides exactly what ``planner.solve(map, dfa, horizon) is not None`` on each map
+decided (a test checks it on random formulas).
+
+A formula whose search would pass the memory cap :data:`~ltl_envs.craft.planner.MAX_SEARCH_STATES`
+raises :class:`~ltl_datagen.errors.AutomatonTooLarge` from here, for the generator to count under
+its own reason: it is neither solvable nor known to be unsolvable.
 """
 
 from __future__ import annotations
@@ -20,18 +28,21 @@ from .craft.closer import closer_until
 from .craft.env import compile_craft
 
 
-def craft_solvable(formula: Formula | str, *, horizon: int, n_maps: int, seed: int) -> bool:
-    """Whether the raw ``formula`` (closer-until applied here) is solvable on one of ``n_maps``
-    random maps (a pure function of ``seed``) within ``horizon`` steps."""
-    f = parse(formula, CRAFT) if isinstance(formula, str) else formula
-    dfa = compile_craft(closer_until(f))
-    if dfa.dead[0]:
-        return False
+def candidate_maps(n_maps: int, seed: int) -> list[W.CraftMap]:
+    """The ``n_maps`` random maps a formula is checked on (a pure function of ``seed``)."""
     u = rng.draws(np.full(n_maps, seed, dtype=np.uint64), np.arange(n_maps, dtype=np.uint64),
                   rng.STREAM_MAP_CANDIDATE, 26)
     objects, robot, direction = W.sample_maps(u)
-    for j in range(n_maps):
-        world_map = W.CraftMap(objects[j], int(robot[j]), int(direction[j]))
-        if planner.solve(world_map, dfa, horizon) is not None:
-            return True
-    return False
+    return [W.CraftMap(objects[j], int(robot[j]), int(direction[j])) for j in range(n_maps)]
+
+
+def craft_solvable(formula: Formula | str, *, horizon: int, n_maps: int, seed: int) -> bool:
+    """Whether the raw ``formula`` (closer-until applied here) is solvable on one of ``n_maps``
+    random maps (a pure function of ``seed``) within ``horizon`` steps.
+
+    Raises :class:`~ltl_datagen.errors.AutomatonTooLarge` when the search is over its memory
+    cap (see the module docstring).
+    """
+    f = parse(formula, CRAFT) if isinstance(formula, str) else formula
+    dfa = compile_craft(closer_until(f))
+    return planner.solvable(candidate_maps(n_maps, seed), dfa, horizon, formula=str(f))

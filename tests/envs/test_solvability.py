@@ -1,0 +1,64 @@
+"""The Craft solvability check: the one-pass search decides what the planner decides, and a search
+over its memory cap is its own outcome."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from ltl_datagen.bitparallel import batch_constant_accepted
+from ltl_datagen.domains import CRAFT
+from ltl_datagen.errors import AutomatonTooLarge
+from ltl_datagen.formula import parse
+from ltl_datagen.trees import sample_trees
+from ltl_envs.craft import planner
+from ltl_envs.craft.closer import closer_until
+from ltl_envs.craft.env import compile_craft
+from ltl_envs.solvability import candidate_maps, craft_solvable
+
+
+def _craft_formulas(n: int, sizes: tuple[int, int], seed: int, hard_only: bool):
+    """Random Craft formulas; ``hard_only`` keeps those no constant sequence satisfies (the ones
+    that reach the check in a corpus run)."""
+    rng = np.random.default_rng(seed)
+    count = 60 * n if hard_only else n  # about 2% of random trees pass the constant filter
+    batch = sample_trees(rng.integers(sizes[0], sizes[1] + 1, count), CRAFT, rng)
+    keep = np.arange(len(batch))
+    if hard_only:
+        keep = np.flatnonzero(~batch_constant_accepted(batch, CRAFT, 15))
+    return [batch.to_formula(int(i), CRAFT).canonicalize() for i in keep[:n]]
+
+
+def _old_check(f, seed: int, n_maps: int = 4) -> bool:
+    """The check as it was: a full optimal plan per map, maps in order, until one works."""
+    dfa = compile_craft(closer_until(f))
+    if dfa.dead[0]:
+        return False
+    return any(planner.solve(m, dfa, 15) is not None for m in candidate_maps(n_maps, seed))
+
+
+def test_new_check_decides_what_the_planner_decides_on_random_formulas():
+    formulas = _craft_formulas(70, (3, 16), seed=0, hard_only=True)
+    formulas += _craft_formulas(30, (1, 8), seed=1, hard_only=False)
+    answers = []
+    for k, f in enumerate(formulas):
+        new = craft_solvable(f, horizon=15, n_maps=4, seed=k)
+        assert new == _old_check(f, seed=k), f
+        assert craft_solvable(str(f), horizon=15, n_maps=4, seed=k) == new  # deterministic
+        answers.append(new)
+    assert 20 < sum(answers) < len(answers) - 20  # both outcomes well represented
+
+
+def test_one_map_search_matches_solve_on_each_map():
+    maps = candidate_maps(6, seed=3)
+    for text in ("F (gold & F workbench)", "G !tree & F (gem & F bin)", "(!bin U silver) & F G bin",
+                 "G gem", "F tree & G !factory"):
+        dfa = compile_craft(closer_until(parse(text, CRAFT)))
+        for m in maps:
+            assert planner.solvable([m], dfa, 15) == (planner.solve(m, dfa, 15) is not None)
+
+
+def test_search_cap_rejects_with_its_own_message(monkeypatch):
+    monkeypatch.setattr(planner, "MAX_SEARCH_STATES", 3)
+    with pytest.raises(AutomatonTooLarge, match="search layer"):
+        craft_solvable("F (gold & F workbench)", horizon=15, n_maps=4, seed=0)
