@@ -220,10 +220,15 @@ class Corpus:
         return self.record(int(hit[0]))
 
 
-def record_from_row(row: dict[str, Any]) -> FormulaRecord:
+def dfa_from_row(row: dict[str, Any]) -> DFA:
+    """The DFA a corpus row (or a generator item) stores in its ``dfa_*`` columns."""
     props = tuple(row["dfa_props"])
     table = np.asarray(row["dfa_table"], dtype=np.int32).reshape(row["dfa_states"], 1 << len(props))
-    dfa = DFA(props, table, np.asarray(row["dfa_accepting"], dtype=bool))
+    return DFA(props, table, np.asarray(row["dfa_accepting"], dtype=bool))
+
+
+def record_from_row(row: dict[str, Any]) -> FormulaRecord:
+    dfa = dfa_from_row(row)
     formula = tree_from_arrays(row["tree_ops"], row["tree_left"], row["tree_right"])
     return FormulaRecord(
         id=row["id"],

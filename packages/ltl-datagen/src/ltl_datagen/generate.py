@@ -31,11 +31,10 @@ from typing import Any
 import numpy as np
 from joblib import effective_n_jobs
 
-from .automaton import DFA
 from .bitparallel import batch_constant_accepted, evaluate, traces_to_masks
 from .blind import ProbeCap, make_probes, probe_solved, split_bound, stack_dfas
 from .config import GenerationConfig, SplitSpec
-from .corpus import FormulaRecord, write_corpus
+from .corpus import FormulaRecord, dfa_from_row, write_corpus
 from .domains import Domain, get_domain
 from .errors import AutomatonTooLarge, GenerationError, LtlDatagenError, first_line
 from .formula import Formula
@@ -609,15 +608,7 @@ def _blind_bounds(config: GenerationConfig, rows: list[dict]) -> dict[str, Any]:
     out: dict[str, Any] = {"cap": config.blind_cap}
     for name, members in by_split.items():
         start = time.perf_counter()
-        dfas = [
-            DFA(
-                tuple(r["dfa_props"]),
-                np.asarray(r["dfa_table"]).reshape(r["dfa_states"], -1),
-                np.asarray(r["dfa_accepting"]),
-            )
-            for r in members
-        ]
-        bound = split_bound(dfas, domain, config.hardness.horizon)
+        bound = split_bound([dfa_from_row(r) for r in members], domain, config.hardness.horizon)
         out[name] = {**bound.to_dict(), "search_s": round(time.perf_counter() - start, 3)}
     return out
 
