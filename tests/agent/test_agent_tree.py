@@ -35,7 +35,7 @@ def _run(
     return torch.stack(roots)
 
 
-@pytest.mark.parametrize("fused", [True, False], ids=["per-level", "per-kind"])
+@pytest.mark.parametrize("fused", [True, False], ids=["fused", "per-kind"])
 @pytest.mark.parametrize("model,layers", [("ours", 1), ("ours", 2), ("no-time", 1)])
 def test_batched_tree_matches_reference_outputs_and_gradients(model, layers, fused):
     torch.manual_seed(0)

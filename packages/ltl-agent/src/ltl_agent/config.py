@@ -45,9 +45,12 @@ class A2CConfig:
     """Formula embedding size of the no-structure baseline (paper: 32)."""
     craft_features: int = 64
     """Output size of the co-trained Craft CNN shared by all nodes."""
-    tree_batching: str = "kind"
-    """kind: one GRU call per (level, kind) group; level: one batched matmul per tree level over
-    all kinds (per-kind weights gathered). Same numbers; "kind" measured faster here."""
+    tree_batching: str = "fused"
+    """fused: per step one product per kind for everything known before the step (observation,
+    down message, previous state), then per level only the child-message products per kind and
+    the gate arithmetic once for the whole level; kind: one GRU call per (level, kind) group, the
+    direct batching. The same function (tests check both against the per-node reference); fused
+    measured 1.1-1.4x faster (benchmarks/bench_agent.py)."""
     # -- A2C (paper: RMSprop, entropy 0.1, gamma 0.9; code: GAE 0.95, value 0.5, clip 0.5)
     num_envs: int = 256
     rollout_steps: int = 15
@@ -115,8 +118,8 @@ class A2CConfig:
             raise ConfigError(f"layers must be >= 0 (0 = domain default), got {self.layers}")
         if not 0.0 <= self.gamma <= 1.0 or not 0.0 <= self.gae_lambda <= 1.0:
             raise ConfigError("gamma and gae_lambda must lie in [0, 1]")
-        if self.tree_batching not in ("level", "kind"):
-            raise ConfigError(f"tree_batching must be level or kind, got {self.tree_batching!r}")
+        if self.tree_batching not in ("fused", "kind"):
+            raise ConfigError(f"tree_batching must be fused or kind, got {self.tree_batching!r}")
         if self.selection not in ("uniform", "sequential"):
             raise ConfigError(f"selection must be uniform or sequential, got {self.selection!r}")
         return self

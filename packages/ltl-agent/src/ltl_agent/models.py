@@ -230,7 +230,7 @@ class TreeAgent(Agent):
             spec.vocabulary, spec.propositions, self.encoder.size, config.hidden, config.layers,
             config.message, recurrent=recurrent,
         )
-        self.tree.fused = config.tree_batching == "level"
+        self.tree.fused = config.tree_batching == "fused"
 
     def core(self, obs, feats, state: TreeState | None, start):
         plan = self.tree.plan(

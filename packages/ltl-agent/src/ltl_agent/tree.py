@@ -122,9 +122,8 @@ class TreePlan:
     """(N,) sorted position of each environment's root."""
     slot_pos: np.ndarray
     """(N * max_nodes,) sorted position of every slot (pad where empty); the next plan reads it."""
-    levels: list[tuple[int, int, torch.Tensor, torch.Tensor, torch.Tensor]] | None = None
-    """Per height: (start, end, rows (G, P) padded with end-start, modules (G,), unpad (n_l,)) --
-    the level's groups stacked for one batched-matmul call over all its kinds."""
+    levels: list[tuple[int, int, int, int]] | None = None
+    """Per height: (start, end) of its nodes and (first, last + 1) of its groups."""
     level_children: list[tuple[torch.Tensor, list[int]]] | None = None
     """Per height: sorted positions of the children of its nodes (each node's own children in
     order, groups in order; leaves have none) and the number of them per group."""
@@ -132,6 +131,16 @@ class TreePlan:
     """Per slot (N, M): live, module, height, parent slot -- reused where trees did not change."""
     trees: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
     """The (kinds, children, mask) arrays this plan was made for."""
+    km_env: torch.Tensor | None = None
+    """The nodes in kind-major order (sorted by module, then position): their environments..."""
+    km_prev_self: torch.Tensor | None = None
+    """...their previous-step positions..."""
+    km_prev_parent: torch.Tensor | None = None
+    """...their parents' previous-step positions..."""
+    km_groups: list[tuple[int, int]] | None = None
+    """...and (module, count) of each run of one module, in that order."""
+    km_inverse: torch.Tensor | None = None
+    """(n,) kind-major position of every sorted node: brings kind-major results to level order."""
 
     @property
     def pad(self) -> int:
@@ -259,28 +268,34 @@ def make_plan(
     level_children = []
     heights = np.array([g[3] for g in groups])
     for h in np.unique(heights):
-        members = [groups[i] for i in np.flatnonzero(heights == h)]
-        ls, le = members[0][0], members[-1][1]
-        width = max(e - s for s, e, _, _ in members)
-        rows = np.full((len(members), width), le - ls, dtype=np.int64)
-        unpad = np.empty(le - ls, dtype=np.int64)
-        for g, (s, e, _, _) in enumerate(members):
-            rows[g, : e - s] = np.arange(s - ls, e - ls)
-            unpad[s - ls : e - ls] = g * width + np.arange(e - s)
-        mods = np.array([mod for _, _, mod, _ in members], dtype=np.int64)
-        levels.append((int(ls), int(le), t(rows), t(mods), t(unpad)))
+        members = np.flatnonzero(heights == h)
+        g0, g1 = int(members[0]), int(members[-1]) + 1
+        levels.append((groups[g0][0], groups[g1 - 1][1], g0, g1))
         # the children of the level's nodes, group by group, only as many as each node has
-        arities = [int(module_arity[mod]) for _, _, mod, _ in members]
-        idx = [child_pos[s:e, :a].reshape(-1) for (s, e, _, _), a in zip(members, arities)]
-        level_children.append(
-            (t(np.concatenate(idx)), [(e - s) * a for (s, e, _, _), a in zip(members, arities)])
-        )
+        arities = [int(module_arity[groups[g][2]]) for g in range(g0, g1)]
+        idx = [child_pos[groups[g][0]:groups[g][1], :a].reshape(-1)
+               for g, a in zip(range(g0, g1), arities)]
+        level_children.append((
+            t(np.concatenate(idx)),
+            [(groups[g][1] - groups[g][0]) * a for g, a in zip(range(g0, g1), arities)],
+        ))
+
+    # kind-major order: the products that only read the previous step (observation features,
+    # the parent's down message, the node's own state) are one matrix product per module
+    sorted_module = skey % n_mod
+    km = np.argsort(sorted_module, kind="stable")
+    km_inverse = np.empty(n, dtype=np.int64)
+    km_inverse[km] = np.arange(n)
+    counts = np.bincount(sorted_module, minlength=n_mod)
+    km_groups = [(int(mod), int(c)) for mod, c in enumerate(counts) if c]
 
     return TreePlan(
         n_envs=n_envs, max_nodes=m, groups=groups, env=t(env), children=t(child_pos),
         prev_self=t(prev_self), prev_parent=t(prev_parent), root=t(root), slot_pos=slot_pos,
         levels=levels, level_children=level_children, slot_info=slot_info,
         trees=(kinds.copy(), children.copy(), mask.copy()),
+        km_env=t(env[km]), km_prev_self=t(prev_self[km]), km_prev_parent=t(prev_parent[km]),
+        km_groups=km_groups, km_inverse=t(km_inverse),
     )
 
 
@@ -338,9 +353,80 @@ class TreeState:
     down: torch.Tensor
     """(n + 1, message): every live node's message to its children at the next step, plus pad."""
     plan: TreePlan
+    weights: FusedWeights | None = None
+    """The rearranged weights :meth:`TreeNetwork.forward_fused` used, for the next step."""
 
     def detach(self) -> TreeState:
         return TreeState(self.hidden.detach(), self.down.detach(), self.plan)
+
+
+@dataclass
+class FusedWeights:
+    """Every module's weights laid out for :meth:`TreeNetwork.forward_fused` (lists by module).
+
+    ``pre[m]`` (in, out) maps [features, down message, previous state of every layer] to
+    [r and z inputs (2H, input and hidden products summed), candidate input product (H),
+    candidate hidden product (H), hidden products of layers 2.. (3H each)] for GRUs, or to the
+    first layer's pre-activation (H) for the feed-forward "no time" model (which reads neither
+    messages nor state across time). ``child[m]`` maps a node's concatenated child messages to
+    the first layer's (3H or H) input products; ``ih`` are upper layers' input products, ``out``
+    the message layer, ``up`` its up half (leaves).
+    """
+
+    pre: list[torch.Tensor]
+    pre_bias: list[torch.Tensor]
+    child: list[torch.Tensor | None]
+    ih: list[list[torch.Tensor]]
+    ih_bias: list[list[torch.Tensor]]
+    out: list[torch.Tensor]
+    out_bias: list[torch.Tensor]
+    up: list[torch.Tensor]
+    up_bias: list[torch.Tensor]
+    versions: tuple[int, ...]
+    grad: bool
+
+    @classmethod
+    def build(cls, net: TreeNetwork, versions: tuple[int, ...], grad: bool) -> FusedWeights:
+        F_, S, H, L = net._features, net.message, net.hidden, net.layers
+        w = cls([], [], [], [[] for _ in range(L - 1)], [[] for _ in range(L - 1)], [], [], [],
+                [], versions, grad)
+        for sub in net._net_list:
+            first = sub.cells[0]
+            if net.recurrent:
+                w_ih, b_ih = first.weight_ih, first.bias_ih
+                w_hh, b_hh = first.weight_hh, first.bias_hh
+                w_fd = w_ih[:, : F_ + S].t()  # (F + S, 3H)
+                width = 4 * H + 3 * H * (L - 1)
+                zero = w_ih.new_zeros
+                rows = [
+                    torch.cat([w_fd, zero(F_ + S, width - 3 * H)], 1),
+                    torch.cat([w_hh[: 2 * H].t(), zero(H, H), w_hh[2 * H :].t(),
+                               zero(H, width - 4 * H)], 1),
+                ]
+                bias = [b_ih[: 2 * H] + b_hh[: 2 * H], b_ih[2 * H :], b_hh[2 * H :]]
+                for layer in range(1, L):
+                    cell = sub.cells[layer]
+                    rows.append(torch.cat([zero(H, 4 * H + 3 * H * (layer - 1)),
+                                           cell.weight_hh.t(),
+                                           zero(H, width - 4 * H - 3 * H * layer)], 1))
+                    bias.append(cell.bias_hh)
+                    w.ih[layer - 1].append(cell.weight_ih.t().contiguous())
+                    w.ih_bias[layer - 1].append(cell.bias_ih)
+                w.pre.append(torch.cat(rows, 0))
+                w.pre_bias.append(torch.cat(bias))
+            else:
+                w_ih = first.weight
+                w.pre.append(w_ih[:, :F_].t().contiguous())
+                w.pre_bias.append(first.bias)
+                for layer in range(1, L):
+                    w.ih[layer - 1].append(sub.cells[layer].weight.t().contiguous())
+                    w.ih_bias[layer - 1].append(sub.cells[layer].bias)
+            w.child.append(w_ih[:, F_ + S :].t().contiguous() if sub.arity else None)
+            w.out.append(sub.out.weight.t().contiguous())
+            w.out_bias.append(sub.out.bias)
+            w.up.append(sub.out.weight[:S].t().contiguous())
+            w.up_bias.append(sub.out.bias[:S])
+        return w
 
 
 class TreeNetwork(nn.Module):
@@ -358,7 +444,7 @@ class TreeNetwork(nn.Module):
     ) -> None:
         super().__init__()
         self.vocabulary = dict(vocabulary)
-        self.fused = False
+        self.fused = True
         self._features = features
         self.hidden = hidden
         self.layers = layers
@@ -403,100 +489,131 @@ class TreeNetwork(nn.Module):
     ) -> tuple[torch.Tensor, TreeState]:
         """One time step: ``features`` (N, F) -> root states (N, hidden) and the new state."""
         if self.fused:
-            return self.forward_levels(features, plan, prev)
+            return self.forward_fused(features, plan, prev)
         return self.forward_groups(features, plan, prev)
 
-    def stacked_weights(self) -> dict[str, list[torch.Tensor]]:
-        """Every kind's weights stacked along a leading kind axis, first-layer inputs zero-padded
-        to the binary size (a missing child's input slot is zero, so the padding is inert)."""
-        din = self._features + 3 * self.message
-        out: dict[str, list[torch.Tensor]] = {"w_ih": [], "b_ih": [], "w_hh": [], "b_hh": []}
-        for layer in range(self.layers):
-            cells = [net.cells[layer] for net in self._net_list]
-            if self.recurrent:
-                w = [c.weight_ih for c in cells]
-                out["w_hh"].append(torch.stack([c.weight_hh for c in cells]))
-                out["b_hh"].append(torch.stack([c.bias_hh for c in cells]))
-                out["b_ih"].append(torch.stack([c.bias_ih for c in cells]))
-            else:
-                w = [c.weight for c in cells]
-                out["b_ih"].append(torch.stack([c.bias for c in cells]))
-            if layer == 0:
-                w = [F.pad(x, (0, din - x.shape[1])) for x in w]
-            out["w_ih"].append(torch.stack(w))
-        out["w_out"] = [torch.stack([net.out.weight for net in self._net_list])]
-        out["b_out"] = [torch.stack([net.out.bias for net in self._net_list])]
-        return out
+    def fused_weights(self, prev: TreeState | None) -> FusedWeights:
+        """The weights of :meth:`forward_fused`, rearranged from the sub-networks' parameters.
 
-    def forward_levels(
+        Rearranging costs a few dozen small ops, so it happens once per rollout, not per step:
+        the bundle travels in the :class:`TreeState` and is reused while no parameter changed
+        (an optimizer step or ``load_state_dict`` changes their versions) and while it carries
+        gradients if gradients are wanted.
+        """
+        params = tuple(self.parameters())
+        versions = tuple(q._version for q in params)
+        grad = torch.is_grad_enabled()
+        old = None if prev is None else prev.weights
+        if old is not None and old.versions == versions and (old.grad or not grad):
+            return old
+        return FusedWeights.build(self, versions, grad)
+
+    def forward_fused(
         self, features: torch.Tensor, plan: TreePlan, prev: TreeState | None
     ) -> tuple[torch.Tensor, TreeState]:
-        """Same as :meth:`forward_groups`, but each height level is ONE batched matmul per layer
-        over all its kinds (``torch.baddbmm`` on per-kind weights gathered by kind): far fewer,
-        larger ops, which is what a CPU needs for small sub-networks."""
-        assert plan.levels is not None
+        """Same function as :meth:`forward_groups` in far fewer, larger operations.
+
+        A GRU's input product splits by input: the observation features, the parent's down
+        message and the node's own previous state are known before the step starts, so their
+        products (all layers' hidden products included) are ONE matrix product per module for
+        the whole step, in kind-major order. Inside the step, level by level, only the children's
+        up messages still need a product per (level, module) group; the gate arithmetic, which
+        does not depend on the module, runs once per level on all of its nodes.
+        """
+        assert plan.levels is not None and plan.level_children is not None
+        assert plan.km_groups is not None and plan.km_inverse is not None
+        w = self.fused_weights(prev)
         n, S, H, L = plan.pad, self.message, self.hidden, self.layers
-        w = self.stacked_weights()
-        x_obs = features.index_select(0, plan.env)
-        recurrent = prev is not None and self.recurrent
-        h_prev = prev.hidden.index_select(0, plan.prev_self) if recurrent else None
-        d_in = (prev.down.index_select(0, plan.prev_parent) if recurrent
-                else features.new_zeros(n, S))
+        recurrent = self.recurrent
+        x = features.index_select(0, plan.km_env)
+        if recurrent:
+            if prev is None:
+                rest = x.new_zeros(n, S + L * H)
+            else:
+                rest = torch.cat([
+                    prev.down.index_select(0, plan.km_prev_parent),
+                    prev.hidden.index_select(0, plan.km_prev_self).reshape(n, L * H),
+                ], 1)
+            x = torch.cat([x, rest], 1)
+        pre = torch.cat([
+            torch.addmm(w.pre_bias[mod], part, w.pre[mod])
+            for (mod, _), part in zip(plan.km_groups, x.split([c for _, c in plan.km_groups]))
+        ]).index_select(0, plan.km_inverse)
+        level_sizes = [le - ls for ls, le, _, _ in plan.levels]
+        pre_parts = pre.split(level_sizes)
+        if recurrent and prev is not None:
+            h_prev = prev.hidden.index_select(0, plan.prev_self).split(level_sizes)
+        else:
+            h_prev = None
+        pre_split = [2 * H, H, H, *([3 * H] * (L - 1))] if recurrent else [H]
         hs: list[torch.Tensor] = []
         ups: list[torch.Tensor] = []
         downs: list[torch.Tensor] = []
-        for ls, le, rows, mods, unpad in plan.levels:
-            nl = le - ls
-            parts = [x_obs[ls:le], d_in[ls:le]]
-            if ups:  # operators; the leaves (height 0) have no child inputs at all
-                up_all = torch.cat([*ups, features.new_zeros(1, S)], 0)
-                ch = plan.children[ls:le]
-                ch = torch.where(ch < 0, torch.full_like(ch, up_all.shape[0] - 1), ch)
-                parts.append(up_all.index_select(0, ch.reshape(-1)).reshape(nl, 2 * S))
-            x = torch.cat(parts, 1)
-            din = x.shape[1]
-            x = torch.cat([x, x.new_zeros(1, x.shape[1])], 0)[rows]  # (G, P, din)
-            if h_prev is not None:
-                hp = torch.cat([h_prev[ls:le], h_prev.new_zeros(1, L, H)], 0)[rows]
-            else:
-                hp = None
-            states = []
-            inp = x
-            for layer in range(L):
-                w_ih = w["w_ih"][layer][mods]
-                if layer == 0 and din < w_ih.shape[2]:
-                    w_ih = w_ih[:, :, :din]
-                gi = torch.baddbmm(w["b_ih"][layer][mods].unsqueeze(1), inp, w_ih.transpose(1, 2))
-                if not self.recurrent:
-                    inp = torch.tanh(gi)
+        for li, (_, _, g0, g1) in enumerate(plan.levels):
+            groups = plan.groups[g0:g1]
+            sizes = [e - s for s, e, _, _ in groups]
+            mods = [mod for _, _, mod, _ in groups]
+            nl = level_sizes[li]
+            p_parts = pre_parts[li].split(pre_split, 1)
+            if ups:  # operators: add the products of this step's child messages
+                idx, counts = plan.level_children[li]
+                up_all = torch.cat(ups, 0) if len(ups) > 1 else ups[0]
+                kids = up_all.index_select(0, idx).split(counts)
+                c = torch.cat([
+                    torch.mm(k.view(size, -1), w.child[mod])
+                    for k, size, mod in zip(kids, sizes, mods)
+                ])
+                if recurrent:
+                    c_rz, c_n = c.split([2 * H, H], 1)
+                    rz, i_n = p_parts[0] + c_rz, p_parts[1] + c_n
                 else:
-                    b_hh = w["b_hh"][layer][mods].unsqueeze(1)
-                    if hp is None:
-                        gh = b_hh.expand(-1, gi.shape[1], -1)
-                        h_l = None
+                    a0 = p_parts[0] + c
+            else:
+                if recurrent:
+                    rz, i_n = p_parts[0], p_parts[1]
+                else:
+                    a0 = p_parts[0]
+            states = []
+            for layer in range(L):
+                if layer:  # upper layers read the layer below, per module
+                    below = states[-1].split(sizes)
+                    gi = torch.cat([
+                        torch.addmm(w.ih_bias[layer - 1][mod], part, w.ih[layer - 1][mod])
+                        for part, mod in zip(below, mods)
+                    ])
+                if recurrent:
+                    h_l = None if h_prev is None else h_prev[li][:, layer]
+                    if layer:
+                        g_rz, g_n = gi.split([2 * H, H], 1)
+                        h_rz, h_n = p_parts[2 + layer].split([2 * H, H], 1)
+                        rz, i_n = g_rz + h_rz, g_n
                     else:
-                        h_l = hp[:, :, layer]
-                        gh = torch.baddbmm(b_hh, h_l, w["w_hh"][layer][mods].transpose(1, 2))
-                    i_r, i_z, i_n = gi.chunk(3, 2)
-                    h_r, h_z, h_n = gh.chunk(3, 2)
-                    r = torch.sigmoid(i_r + h_r)
-                    z = torch.sigmoid(i_z + h_z)
+                        h_n = p_parts[2]
+                    r, z = torch.sigmoid(rz).chunk(2, 1)
                     cand = torch.tanh(i_n + r * h_n)
-                    inp = (1 - z) * cand if h_l is None else cand + z * (h_l - cand)
-                states.append(inp)
-            hcat = torch.cat(states, 2)  # (G, P, L*H)
-            msg = torch.baddbmm(w["b_out"][0][mods].unsqueeze(1), hcat,
-                                w["w_out"][0][mods].transpose(1, 2))
-            g, p = rows.shape
-            h_level = hcat.reshape(g * p, L, H).index_select(0, unpad)
-            up, down = msg.reshape(g * p, 2 * S).index_select(0, unpad).split(S, 1)
-            hs.append(h_level)
+                    # h' = (1 - z) * cand + z * h, in the form of torch's GRU cell
+                    states.append((1 - z) * cand if h_l is None else cand + z * (h_l - cand))
+                else:
+                    states.append(torch.tanh(gi if layer else a0))
+            flat = torch.cat(states, 1) if L > 1 else states[0]
+            parts = flat.split(sizes)
+            if ups:
+                out = torch.cat([
+                    torch.addmm(w.out_bias[mod], part, w.out[mod]) for part, mod in zip(parts, mods)
+                ])
+                up, down = out.split(S, 1)
+            else:  # leaves: nobody reads their down message
+                up = torch.cat([
+                    torch.addmm(w.up_bias[mod], part, w.up[mod]) for part, mod in zip(parts, mods)
+                ])
+                down = up.new_zeros(nl, S)
+            hs.append(flat.view(nl, L, H))
             ups.append(up)
             downs.append(down)
         hidden = torch.cat([*hs, features.new_zeros(1, L, H)], 0)
         down_all = torch.cat([*downs, features.new_zeros(1, S)], 0)
         root = hidden.index_select(0, plan.root)[:, -1]
-        return root, TreeState(hidden, down_all, plan)
+        return root, TreeState(hidden, down_all, plan, w)
 
     def forward_groups(
         self, features: torch.Tensor, plan: TreePlan, prev: TreeState | None
@@ -521,12 +638,8 @@ class TreeNetwork(nn.Module):
         hs: list[torch.Tensor] = []
         ups: list[torch.Tensor] = []
         downs: list[torch.Tensor] = []
-        g = 0
         assert plan.level_children is not None
-        for li, (_, le, *_) in enumerate(plan.levels):
-            first = g
-            while g < len(plan.groups) and plan.groups[g][0] < le:
-                g += 1
+        for li, (_, _, first, g) in enumerate(plan.levels):
             child_parts: tuple[torch.Tensor, ...] = ()
             if ups:  # operators: gather all of this level's child messages at once, exactly the
                 # children there are (no padding), group after group
