@@ -1,13 +1,25 @@
-"""Training throughput of the compositional agent: batched tree vs per-node reference.
+"""Training throughput of the compositional agent, and how far it is from this machine's limit.
 
-Prints ONE JSON line. For each domain it measures full A2C updates (env steps, forward, backward
-through the 15-step rollout, RMSprop) of the structured model ("ours") with the batched tree
-network (one GRU call per tree level and kind) for every batch size in ``--num-envs`` and thread
-count in ``--threads``, and the same model (same weights and modules) evaluated per formula and
-per node (the straightforward implementation, one thread), and reports env steps/s of each, the
-ratio to the reference, and whether the issue's targets (Symbol 20,000, Craft 5,000 env steps/s
-at a batch of at least 256 envs) are met. Also reported once, at the first batch size: the
-``tree_batching="level"`` variant (one batched matmul per level over all kinds).
+Prints ONE JSON line. For each domain and each batch size in ``--num-envs`` and thread count in
+``--threads`` it measures full A2C updates (env steps, forward, backward through the 15-step
+rollout, RMSprop) of the structured model ("ours") with both tree implementations in the same
+process, alternating: ``fused`` (the default) and ``kind`` (one GRU call per (level, kind)
+group), and reports per cell:
+
+* ``flops_per_env_step``: the matrix-product FLOPs of one env step, forward and backward, counted
+  by ``torch.utils.flop_counter`` on a real update of the ``kind`` implementation, whose products
+  are exactly the network's (one per sub-network layer and group; the fused one also multiplies
+  some zero blocks, which are not counted);
+* ``gemm_gflops``: the rate this machine reaches on exactly those products (every matrix product
+  of that update, replayed alone on fresh tensors of the same shapes and strides, at the cell's
+  thread count), and ``limit_steps_per_s`` = what the update would reach if it did nothing but
+  those products at that rate;
+* ``fraction_of_limit`` (fused / limit) and ``ratio_to_kind`` (fused / kind): the two figures that
+  count.
+
+The per-node reference (the same weights evaluated per formula and node, one thread) is measured
+once per domain, and the issue's targets (Symbol 60,000, Craft 15,000 env steps/s at a batch of at
+most 4,096 envs) are checked.
 
     python benchmarks/bench_agent.py [--symbol CORPUS] [--craft CORPUS]
         [--num-envs 256,1024,2048,4096] [--threads 1,2]
@@ -25,10 +37,14 @@ import subprocess
 import sys
 import tempfile
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import torch
+from torch.utils._python_dispatch import TorchDispatchMode
+from torch.utils._pytree import tree_map_only
+from torch.utils.flop_counter import FlopCounterMode, flop_registry
 
 from ltl_agent.config import A2CConfig
 from ltl_agent.envs import make_env
@@ -47,28 +63,91 @@ class ReferenceAgent(TreeAgent):
         )
 
 
+def one_update(agent, env, config, opt, u: int) -> None:
+    loss, _ = rollout_and_loss(agent, env, config, reset_seed=1000 + u * env.num_envs)
+    opt.zero_grad()
+    loss.backward()
+    torch.nn.utils.clip_grad_norm_(agent.parameters(), config.max_grad_norm)
+    opt.step()
+
+
 def throughput(agent, env, config, updates: int, warmup: int = 1) -> float:
     opt = torch.optim.RMSprop(agent.parameters(), lr=config.lr, alpha=0.99, eps=1e-5)
     steps, elapsed = 0, 0.0
     for u in range(warmup + updates):
         t0 = time.perf_counter()
-        loss, _ = rollout_and_loss(agent, env, config, reset_seed=1000 + u * env.num_envs)
-        opt.zero_grad()
-        loss.backward()
-        torch.nn.utils.clip_grad_norm_(agent.parameters(), config.max_grad_norm)
-        opt.step()
+        one_update(agent, env, config, opt, u)
         if u >= warmup:
             elapsed += time.perf_counter() - t0
             steps += env.num_envs * config.rollout_steps
     return steps / elapsed
 
 
-TARGETS = {"symbol": 20_000, "craft": 5_000}
+@dataclass(frozen=True)
+class TensorMeta:
+    shape: tuple[int, ...]
+    stride: tuple[int, ...]
+
+
+class ProductRecorder(TorchDispatchMode):
+    """Records every matrix product / convolution (the ops FLOPs are counted for) of a run."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.calls: list = []
+
+    def __torch_dispatch__(self, func, types, args=(), kwargs=None):
+        kwargs = kwargs or {}
+        if func.overloadpacket in flop_registry:
+            meta = tree_map_only(
+                torch.Tensor, lambda t: TensorMeta(tuple(t.shape), tuple(t.stride())),
+                (args, kwargs),
+            )
+            self.calls.append((func, meta))
+        return func(*args, **kwargs)
+
+
+def replay_seconds(calls: list) -> float:
+    """Time the recorded products alone, on fresh tensors of the same shapes and strides."""
+
+    def fresh(m: TensorMeta) -> torch.Tensor:
+        return torch.empty_strided(m.shape, m.stride).normal_()
+
+    prepared = [(func, *tree_map_only(TensorMeta, fresh, meta)) for func, meta in calls]
+    best = float("inf")
+    with torch.no_grad():
+        for _ in range(3):
+            t0 = time.perf_counter()
+            for func, args, kwargs in prepared:
+                func(*args, **kwargs)
+            best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def gemm_limit(agent, env, config) -> dict:
+    """FLOPs of one update's products (kind implementation) and the time they alone take here."""
+    opt = torch.optim.RMSprop(agent.parameters(), lr=config.lr, alpha=0.99, eps=1e-5)
+    fused = agent.tree.fused
+    agent.tree.fused = False
+    counter, recorder = FlopCounterMode(display=False), ProductRecorder()
+    with counter, recorder:
+        one_update(agent, env, config, opt, 10_000)
+    agent.tree.fused = fused
+    steps = env.num_envs * config.rollout_steps
+    flops = counter.get_total_flops()
+    seconds = replay_seconds(recorder.calls)
+    return {
+        "flops_per_env_step": round(flops / steps), "gemm_gflops": round(flops / seconds / 1e9, 1),
+        "limit_steps_per_s": round(steps / seconds), "products_per_update": len(recorder.calls),
+    }
+
+
+TARGETS = {"symbol": 60_000, "craft": 15_000}
 
 
 def bench_domain(
     domain: str, corpus_path: Path, sizes: list[int], threads: list[int], updates: int,
-    ref_envs: int,
+    ref_envs: int, repeats: int,
 ) -> dict:
     corpus = read_corpus(corpus_path)
     elements = np.asarray(corpus.column("elements"))[corpus.split_indices("train")]
@@ -88,15 +167,19 @@ def bench_domain(
         out["layers"] = config.layers
         for n_threads in threads:
             torch.set_num_threads(n_threads)
-            if num_envs == sizes[0] and n_threads == threads[0]:
-                agent.tree.fused = True
-                out["level_variant"] = {
-                    "num_envs": num_envs, "threads": n_threads,
-                    "steps_per_s": round(throughput(agent, env, config, updates)),
-                }
-                agent.tree.fused = False
-            sps = throughput(agent, env, config, updates)
-            runs.append({"num_envs": num_envs, "threads": n_threads, "steps_per_s": round(sps)})
+            cell = {"num_envs": num_envs, "threads": n_threads, **gemm_limit(agent, env, config)}
+            best = {True: 0.0, False: 0.0}
+            for _ in range(repeats):  # alternate, so drift of a shared machine hits both alike
+                for fused in (True, False):
+                    agent.tree.fused = fused
+                    best[fused] = max(best[fused], throughput(agent, env, config, updates))
+            agent.tree.fused = True
+            cell.update(
+                steps_per_s=round(best[True]), kind_steps_per_s=round(best[False]),
+                ratio_to_kind=round(best[True] / best[False], 2),
+                fraction_of_limit=round(best[True] / cell["limit_steps_per_s"], 3),
+            )
+            runs.append(cell)
     torch.set_num_threads(1)
     ref_config = A2CConfig(num_envs=ref_envs).validate().resolved(domain)
     ref_env = make_env(corpus, "train", ref_envs, seed=0)
@@ -109,7 +192,7 @@ def bench_domain(
     out.update(
         runs=runs, reference_envs=ref_envs, reference_threads=1,
         reference_steps_per_s=round(reference, 1), best=best, target=TARGETS[domain],
-        target_met=best["steps_per_s"] >= TARGETS[domain] and best["num_envs"] >= 256,
+        target_met=best["steps_per_s"] >= TARGETS[domain] and best["num_envs"] <= 4096,
     )
     return out
 
@@ -129,7 +212,8 @@ def main() -> None:
     ap.add_argument("--symbol", type=Path)
     ap.add_argument("--craft", type=Path)
     ap.add_argument("--num-envs", default="256,1024,2048,4096", help="comma-separated sizes")
-    ap.add_argument("--updates", type=int, default=8)
+    ap.add_argument("--updates", type=int, default=4, help="timed updates per measurement")
+    ap.add_argument("--repeats", type=int, default=2, help="alternating measurements per cell")
     ap.add_argument("--reference-envs", type=int, default=16)
     ap.add_argument("--threads", default="1,2", help="comma-separated torch thread counts")
     ap.add_argument("--domains", default="symbol,craft")
@@ -143,7 +227,7 @@ def main() -> None:
         for domain in args.domains.split(","):
             path = getattr(args, domain) or make_corpus(domain, Path(tmp))
             out[domain] = bench_domain(
-                domain, path, sizes, threads, args.updates, args.reference_envs
+                domain, path, sizes, threads, args.updates, args.reference_envs, args.repeats
             )
     json.dump(out, sys.stdout)
     sys.stdout.write("\n")
