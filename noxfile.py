@@ -67,3 +67,12 @@ def mutation(session: nox.Session) -> None:
     _install(session)
     session.install(*TEST_DEPS, "mutmut==3.8.1")
     session.run("python", "scripts/mutation.py", *session.posargs)
+
+
+@nox.session(name="paper-symbol", python="3.11")
+def paper_symbol(session: nox.Session) -> None:
+    """README's Symbol results: corpora, every run, evaluation, the table; re-run to continue
+    where it stopped (args go to scripts/paper_symbol.py, e.g. `-- --hours 2`)."""
+    _install(session)
+    session.install("tensorboard")
+    session.run("python", "scripts/paper_symbol.py", *session.posargs)

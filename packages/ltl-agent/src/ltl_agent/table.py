@@ -1,0 +1,178 @@
+"""Results tables printed from run directories, so a README and its runs cannot disagree.
+
+Each run directory holds ``config.json`` (model, seed), ``eval.json`` (written by ``ltl-agent
+eval``: every formula of every test split), ``eval.csv`` and ``train.csv`` (the periodic
+evaluation and the training log). Runs of one model on one corpus are one row: per split the mean
+success over training seeds with its min-max, or, for a single seed, its 95% Wilson interval. The
+sample-efficiency column reads the periodic evaluation: the env steps and wall time at which the
+run's success on a chosen split (test-1-10) first reached a threshold, or its best if it never did.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from .errors import CheckpointError, MetricsError
+from .metrics import read_metrics
+
+#: The split the sample-efficiency column follows, and the success it waits for.
+EFFICIENCY_SPLIT = "test-1-10"
+EFFICIENCY_TARGET = 0.9
+
+
+@dataclass
+class RunResult:
+    """What one run directory says about itself."""
+
+    path: Path
+    model: str
+    seed: int
+    corpus: str
+    env_steps: int
+    wall_time: float
+    success: dict[str, float]
+    formulas: dict[str, int]
+    ci: dict[str, tuple[float, float]]
+    reached: tuple[int, float, float] | None = None
+    """(env steps, wall time, success) where the periodic test-1-10 success first reached the
+    target; None if it never did."""
+    best: tuple[int, float, float] | None = None
+    """The same at the periodic evaluation's best test-1-10 success."""
+
+
+@dataclass
+class Row:
+    model: str
+    corpus: str
+    runs: list[RunResult] = field(default_factory=list)
+
+
+def read_run(path: Path) -> RunResult:
+    """Read a run directory; a missing or malformed file is a :class:`CheckpointError` naming it."""
+    path = Path(path)
+    config = _json(path / "config.json")
+    results = _json(path / "eval.json", hint="run `ltl-agent eval RUN CORPUS` first")
+    try:
+        rows = [r for r in results["results"] if r["seed"] == results["results"][0]["seed"]]
+        success = {r["split"]: float(r["success"]) for r in rows}
+        formulas = {r["split"]: int(r["formulas"]) for r in rows}
+        ci = {r["split"]: (float(r["ci_low"]), float(r["ci_high"])) for r in rows}
+        model, seed = str(config["model"]), int(config["seed"])
+    except (KeyError, TypeError, ValueError, IndexError) as e:
+        raise CheckpointError(f"{path}: config.json or eval.json lacks {e}") from None
+    corpus = Path(str(config.get("extra", {}).get("corpus", results.get("corpus", "?")))).name
+    wall = _wall_times(path / "train.csv")
+    reached = best = None
+    eval_csv = path / "eval.csv"
+    if eval_csv.is_file():
+        points = []
+        for row in read_metrics(eval_csv)[0]:
+            if row["split"] != EFFICIENCY_SPLIT:
+                continue
+            try:
+                update, steps, s = int(row["update"]), int(row["env_steps"]), float(row["success"])
+            except (KeyError, ValueError):
+                raise MetricsError(f"{eval_csv}: a row without numeric update/success") from None
+            points.append((steps, wall.get(update, float("nan")), s))
+        hits = [p for p in points if p[2] >= EFFICIENCY_TARGET]
+        reached = hits[0] if hits else None
+        best = max(points, key=lambda p: p[2]) if points else None
+    steps = results.get("env_steps")
+    return RunResult(
+        path=path, model=model, seed=seed, corpus=corpus,
+        env_steps=int(steps) if steps is not None else 0,
+        wall_time=max(wall.values()) if wall else float("nan"),
+        success=success, formulas=formulas, ci=ci, reached=reached, best=best,
+    )
+
+
+def group_runs(runs: list[RunResult]) -> list[Row]:
+    """One row per (corpus, model), in the order first seen; seeds sorted within a row."""
+    rows: dict[tuple[str, str], Row] = {}
+    for r in runs:
+        rows.setdefault((r.corpus, r.model), Row(r.model, r.corpus)).runs.append(r)
+    for row in rows.values():
+        row.runs.sort(key=lambda r: r.seed)
+    return list(rows.values())
+
+
+def markdown_table(runs: list[RunResult], splits: list[str] | None = None) -> str:
+    """The results table as GitHub markdown."""
+    if not runs:
+        raise CheckpointError("no runs given")
+    if splits is None:
+        seen: dict[str, None] = {}
+        for r in runs:
+            seen.update(dict.fromkeys(s for s in r.success if s != "train"))
+        splits = list(seen)
+    head = ["model", "corpus", "seeds", "env steps", *splits,
+            f"first {EFFICIENCY_TARGET:g} on {EFFICIENCY_SPLIT} (steps, wall)"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for row in group_runs(runs):
+        cells = [row.model, row.corpus, ",".join(str(r.seed) for r in row.runs),
+                 _steps(min(r.env_steps for r in row.runs))]
+        for split in splits:
+            have = [r for r in row.runs if split in r.success]
+            if not have:
+                cells.append("")
+            elif len(have) == 1:
+                lo, hi = have[0].ci[split]
+                cells.append(f"{have[0].success[split]:.3f} [{lo:.2f}, {hi:.2f}]")
+            else:
+                vals = [r.success[split] for r in have]
+                cells.append(f"{sum(vals) / len(vals):.3f} ({min(vals):.2f}-{max(vals):.2f})")
+        cells.append(_efficiency(row.runs))
+        lines.append("| " + " | ".join(cells) + " |")
+    notes = ("Single seed: success [95% Wilson interval over the split's formulas]; several "
+             "seeds: mean (min-max over training seeds). Every formula of each split, "
+             "deterministic policy.")
+    return "\n".join(lines) + "\n\n" + notes + "\n"
+
+
+def _efficiency(runs: list[RunResult]) -> str:
+    parts = []
+    for r in runs:
+        if r.reached is not None:
+            parts.append(f"{_steps(r.reached[0])}, {_wall(r.reached[1])}")
+        elif r.best is not None:
+            parts.append(f"never (best {r.best[2]:.2f} at {_steps(r.best[0])}, {_wall(r.best[1])})")
+        else:
+            parts.append("no periodic evaluation")
+    return "; ".join(parts)
+
+
+def _steps(n: int) -> str:
+    return f"{n / 1e6:.1f}M" if n >= 100_000 else str(n)
+
+
+def _wall(seconds: float) -> str:
+    if seconds != seconds:  # nan: no train.csv row at that update
+        return "?"
+    return f"{seconds / 3600:.1f} h" if seconds >= 3600 else f"{seconds / 60:.0f} min"
+
+
+def _wall_times(path: Path) -> dict[int, float]:
+    if not path.is_file():
+        return {}
+    out = {}
+    for row in read_metrics(path)[0]:
+        try:
+            out[int(row["update"])] = float(row["wall_time"])
+        except (KeyError, ValueError):
+            raise MetricsError(f"{path}: a row without numeric update/wall_time") from None
+    return out
+
+
+def _json(path: Path, hint: str = "") -> dict[str, Any]:
+    if not path.is_file():
+        raise CheckpointError(f"{path} does not exist" + (f"; {hint}" if hint else ""))
+    try:
+        data = json.loads(path.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as e:
+        raise CheckpointError(f"{path} is not valid JSON: {e}") from None
+    if not isinstance(data, dict):
+        raise CheckpointError(f"{path} does not hold a JSON object")
+    return data

@@ -1,0 +1,188 @@
+"""The Symbol results of README from a clean checkout: corpora, every training run, evaluation.
+
+    python scripts/paper_symbol.py [--jobs 2] [--hours H] [--only NAME ...] [--dry-run]
+
+Re-running continues where it stopped: a corpus whose shards exist is resumed (``ltl-datagen make
+--resume``), a run with a checkpoint is resumed (``ltl-agent train --resume``), a finished run is
+evaluated on every formula of every test split once (``eval.json`` next to its checkpoint). Runs
+go two at a time with one torch thread each (what two cores do best); ``--hours`` stops the
+trainings at a deadline with the same effect as Ctrl-C (each finishes its update and checkpoints),
+so a time-boxed session leaves every run resumable; so does ``kill -TERM`` of this script (it
+passes the stop on and waits) and Ctrl-C in its terminal (which the trainings receive too). At
+the end it prints ``ltl-agent table``.
+
+Corpora go to ``corpora/`` (generated, not committed), runs to ``results/symbol/<name>/``, the
+processes' output to ``logs/<name>.log``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+CORPORA = ROOT / "corpora"
+RESULTS = ROOT / "results" / "symbol"
+LOGS = ROOT / "logs"
+
+#: name -> ``ltl-datagen make`` arguments. ``symbol``: the default corpus v2 (blind bound <= 0.15);
+#: ``symbol-paper``: the paper's conditions (acceptance ratio up to 0.85 as the authors' code kept,
+#: no blind cap), for the like-for-like control.
+CORPUS_ARGS: dict[str, list[str]] = {
+    "symbol": ["--domain", "symbol", "--n", "10000", "--n-test", "1000", "--seed", "0"],
+    "symbol-paper": ["--domain", "symbol", "--n", "10000", "--n-test", "1000", "--seed", "0",
+                     "--max-accept-ratio", "0.85", "--blind-cap", "none"],
+}
+
+
+@dataclass(frozen=True)
+class Run:
+    name: str
+    corpus: str
+    model: str
+    seed: int
+    env_steps: int
+
+
+STEPS = 30_000_000
+#: In the order they are started: the headline comparison first (ours vs the formula-blind agent).
+RUNS = [
+    Run("ours-s1", "symbol", "ours", 1, STEPS),
+    Run("no-language-s1", "symbol", "no-language", 1, STEPS),
+    Run("ours-s2", "symbol", "ours", 2, STEPS),
+    Run("ours-s3", "symbol", "ours", 3, STEPS),
+    Run("no-structure-s1", "symbol", "no-structure", 1, STEPS),
+    Run("no-time-s1", "symbol", "no-time", 1, STEPS),
+    Run("ours-paper-s1", "symbol-paper", "ours", 1, STEPS),
+    Run("no-language-s2", "symbol", "no-language", 2, STEPS),
+    Run("no-structure-s2", "symbol", "no-structure", 2, STEPS),
+    Run("no-time-s2", "symbol", "no-time", 2, STEPS),
+]
+
+
+def corpus_path(name: str) -> Path:
+    return CORPORA / f"{name}.parquet"
+
+
+def make_corpus(name: str, jobs: int, dry: bool) -> None:
+    out = corpus_path(name)
+    if out.exists():
+        return
+    cmd = ["ltl-datagen", "make", *CORPUS_ARGS[name], "-o", str(out), "-j", str(jobs)]
+    if Path(f"{out}.parts").exists():
+        cmd.append("--resume")
+    print("$", " ".join(cmd), flush=True)
+    if not dry:
+        CORPORA.mkdir(exist_ok=True)
+        subprocess.run(cmd, check=True)
+
+
+def run_state(run: Run) -> tuple[int, int] | None:
+    """(env steps done, env steps planned) from the run's checkpoint; None before the first."""
+    path = RESULTS / run.name / "checkpoint.safetensors"
+    if not path.exists():
+        return None
+    from safetensors import safe_open
+
+    with safe_open(str(path), "pt") as f:
+        meta = f.metadata()
+    counters = json.loads(meta["counters"])
+    config = json.loads(meta["config"])
+    per_update = config["num_envs"] * config["rollout_steps"]
+    planned = max(1, config["total_env_steps"] // per_update) * per_update
+    return int(counters["env_steps"]), planned
+
+
+def train_command(run: Run) -> list[str]:
+    out = RESULTS / run.name
+    corpus = str(corpus_path(run.corpus))
+    if run_state(run) is not None:
+        return ["ltl-agent", "train", corpus, "--resume", str(out), "--no-progress",
+                "--total-env-steps", str(run.env_steps)]
+    return ["ltl-agent", "train", corpus, "--out", str(out), "--model", run.model,
+            "--seed", str(run.seed), "--total-env-steps", str(run.env_steps), "--no-progress",
+            "--set", "threads=1"]
+
+
+def needs_eval(run: Run) -> bool:
+    state = run_state(run)
+    if state is None or state[0] < state[1]:
+        return False
+    path = RESULTS / run.name / "eval.json"
+    if not path.exists():
+        return True
+    return json.loads(path.read_text()).get("env_steps") != state[0]
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--jobs", type=int, default=2, help="runs at a time (one thread each)")
+    ap.add_argument("--hours", type=float, default=None, help="stop the trainings after this")
+    ap.add_argument("--only", nargs="+", default=None, help="run names (default: all)")
+    ap.add_argument("--dry-run", action="store_true", help="print the commands only")
+    args = ap.parse_args()
+    runs = [r for r in RUNS if args.only is None or r.name in args.only]
+    unknown = set(args.only or ()) - {r.name for r in RUNS}
+    if unknown:
+        sys.exit(f"unknown run(s) {sorted(unknown)}; known: {', '.join(r.name for r in RUNS)}")
+    deadline = None if args.hours is None else time.time() + args.hours * 3600
+    for name in dict.fromkeys(r.corpus for r in runs):
+        make_corpus(name, -1, args.dry_run)
+    LOGS.mkdir(exist_ok=True)
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    env = dict(os.environ, OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
+    todo = [r for r in runs if (s := run_state(r)) is None or s[0] < s[1]]
+    running: dict[str, subprocess.Popen] = {}
+    stopping = False
+    asked = {"stop": False, "forward": False}
+
+    def on_signal(signum, frame):
+        asked["stop"] = True
+        asked["forward"] = asked["forward"] or signum == signal.SIGTERM
+
+    signal.signal(signal.SIGTERM, on_signal)
+    signal.signal(signal.SIGINT, on_signal)  # the terminal's Ctrl-C reaches the trainings too
+    while todo or running:
+        late = deadline is not None and time.time() > deadline
+        if (late or asked["stop"]) and not stopping:
+            stopping = True
+            print("stopping: each training finishes its update and checkpoints", flush=True)
+            if late or asked["forward"]:
+                for p in running.values():
+                    p.send_signal(signal.SIGINT)
+        while todo and len(running) < args.jobs and not stopping:
+            run = todo.pop(0)
+            cmd = train_command(run)
+            print("$", " ".join(cmd), flush=True)
+            if args.dry_run:
+                continue
+            log = (LOGS / f"{run.name}.log").open("a")
+            running[run.name] = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT,
+                                                 env=env, cwd=ROOT)
+        if stopping:
+            todo.clear()
+        for name, p in list(running.items()):
+            if p.poll() is not None:
+                del running[name]
+                state = run_state(next(r for r in RUNS if r.name == name))
+                print(f"{name}: exit {p.returncode}, env steps {state}", flush=True)
+        time.sleep(0.5 if args.dry_run else 10)
+    for run in runs:
+        if needs_eval(run) and not args.dry_run and not asked["stop"]:
+            cmd = ["ltl-agent", "eval", str(RESULTS / run.name), str(corpus_path(run.corpus))]
+            print("$", " ".join(cmd), flush=True)
+            subprocess.run(cmd, check=True, env=env, cwd=ROOT)
+    done = [str(RESULTS / r.name) for r in RUNS if (RESULTS / r.name / "eval.json").exists()]
+    if done:
+        subprocess.run(["ltl-agent", "table", *done], check=False)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,97 @@
+"""``ltl-agent table``: the README results table printed from run directories (real runs, then
+their eval files edited to known values, so every printed figure can be checked by hand)."""
+
+from __future__ import annotations
+
+import csv
+import json
+import shutil
+
+import pytest
+from click.testing import CliRunner
+
+from ltl_agent.cli import main
+from ltl_agent.config import A2CConfig
+from ltl_agent.train import train
+
+
+@pytest.fixture(scope="module")
+def base_run(symbol_corpus, tmp_path_factory):
+    out = tmp_path_factory.mktemp("table") / "base"
+    config = A2CConfig(num_envs=8, total_env_steps=8 * 15 * 2, eval_interval=1, log_interval=1,
+                       threads=1, eval_max_formulas=0)
+    train(symbol_corpus, out, config, progress=False, log=lambda m: None)
+    result = CliRunner().invoke(main, ["eval", str(out), str(symbol_corpus)])
+    assert result.exit_code == 0, result.output
+    return out
+
+
+def _variant(base, tmp_path, name, model, seed, success, curve=None):
+    """A copy of the real run with its model/seed and per-split successes set to given values."""
+    run = tmp_path / name
+    shutil.copytree(base, run)
+    config = json.loads((run / "config.json").read_text())
+    config.update(model=model, seed=seed)
+    (run / "config.json").write_text(json.dumps(config))
+    ev = json.loads((run / "eval.json").read_text())
+    for r in ev["results"]:
+        r["success"] = success[r["split"]]
+        r["ci_low"], r["ci_high"] = success[r["split"]] - 0.05, success[r["split"]] + 0.05
+    (run / "eval.json").write_text(json.dumps(ev))
+    if curve is not None:  # periodic test-1-10 successes per update
+        with (run / "eval.csv").open() as f:
+            rows = list(csv.DictReader(f))
+        fields = list(rows[0])
+        rows = []
+        for update, s in curve:
+            rows.append(dict.fromkeys(fields, "0") | {
+                "update": update, "env_steps": update * 120, "split": "test-1-10",
+                "success": s})
+        with (run / "eval.csv").open("w", newline="") as f:
+            w = csv.DictWriter(f, fields)
+            w.writeheader()
+            w.writerows(rows)
+    return run
+
+
+def test_rows_per_model_mean_and_range_over_seeds_and_ci_for_one_seed(base_run, tmp_path):
+    ours1 = _variant(base_run, tmp_path, "o1", "ours", 1,
+                     {"test-in": 0.9, "test-1-10": 0.8}, curve=[(1, 0.5), (2, 0.95)])
+    ours2 = _variant(base_run, tmp_path, "o2", "ours", 2,
+                     {"test-in": 0.7, "test-1-10": 0.6}, curve=[(1, 0.3), (2, 0.4)])
+    blind = _variant(base_run, tmp_path, "b1", "no-language", 1,
+                     {"test-in": 0.25, "test-1-10": 0.125})
+    result = CliRunner().invoke(main, ["table", str(ours1), str(ours2), str(blind)])
+    assert result.exit_code == 0, result.output
+    lines = result.output.splitlines()
+    assert lines[0].startswith("| model | corpus | seeds | env steps | test-in | test-1-10 |")
+    ours = next(line for line in lines if line.startswith("| ours |"))
+    cells = [c.strip() for c in ours.strip("|").split("|")]
+    assert cells[2] == "1,2"
+    assert cells[4] == "0.800 (0.70-0.90)" and cells[5] == "0.700 (0.60-0.80)"
+    # seed 1 reached 0.9 on test-1-10 at update 2 (240 env steps); seed 2 never (best 0.40)
+    assert cells[6].startswith("240, ") and "never (best 0.40 at 240" in cells[6]
+    nl = next(line for line in lines if line.startswith("| no-language |"))
+    cells = [c.strip() for c in nl.strip("|").split("|")]
+    assert cells[4] == "0.250 [0.20, 0.30]" and cells[5] == "0.125 [0.07, 0.17]"
+
+
+def test_split_option_picks_columns(base_run, tmp_path):
+    run = _variant(base_run, tmp_path, "o1", "ours", 1, {"test-in": 0.5, "test-1-10": 0.25})
+    result = CliRunner().invoke(main, ["table", str(run), "--split", "test-1-10"])
+    assert result.exit_code == 0, result.output
+    header = result.output.splitlines()[0]
+    assert "test-1-10" in header and "test-in" not in header
+
+
+def test_a_run_without_eval_json_or_with_a_corrupt_one_is_a_one_line_error(base_run, tmp_path):
+    run = tmp_path / "r"
+    shutil.copytree(base_run, run)
+    (run / "eval.json").unlink()
+    result = CliRunner().invoke(main, ["table", str(run)])
+    assert result.exit_code == 1
+    assert "eval.json does not exist; run `ltl-agent eval RUN CORPUS` first" in result.output
+    (run / "eval.json").write_text("{not json")
+    result = CliRunner().invoke(main, ["table", str(run)])
+    assert result.exit_code == 1 and "is not valid JSON" in result.output
+    assert "Traceback" not in result.output
