@@ -367,6 +367,35 @@ def stats(corpus, probe_formulas, seed, as_json) -> None:
 
 
 @main.command()
+@click.option("-o", "--output", type=click.Path(dir_okay=False, path_type=Path),
+              default=Path("families.parquet"), show_default=True)
+@click.option("--n", type=click.IntRange(min=1), default=200, show_default=True,
+              help="Formulas per family (fewer where a family has fewer distinct ones).")
+@click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True)
+@click.option("--horizon", type=click.IntRange(1, 31), default=15, show_default=True)
+@click.option("--family", "names", multiple=True,
+              help="Only these families (repeatable; default: all of them).")
+@click.option("--force", is_flag=True, help="Overwrite an existing output file.")
+def families(output, n, seed, horizon, names, force) -> None:
+    """Write a Symbol corpus of hand-written formula families, one split per family
+    (LTL2Action's task samplers, Dwyer's patterns), for `ltl-agent eval`."""
+    from .corpus import write_formula_list
+    from .domains import SYMBOL
+    from .families import FAMILIES, family_formulas
+
+    if output.exists() and not force:
+        raise click.ClickException(f"{output} exists; pass --force to overwrite it")
+    if output.suffix != ".parquet":
+        raise click.BadParameter(f"{output}: a corpus file ends in .parquet", param_hint="-o")
+    chosen = list(names) or list(FAMILIES)
+    splits = {name: _run(family_formulas, name, SYMBOL, n, seed) for name in chosen}
+    _run(write_formula_list, output, splits, SYMBOL, horizon)
+    for name, formulas in splits.items():
+        click.echo(f"{name:<18} {len(formulas):>5}  {FAMILIES[name][1]}")
+    click.echo(f"wrote {output}")
+
+
+@main.command()
 @click.argument("formula")
 @click.option(
     "--corpus",
