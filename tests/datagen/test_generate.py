@@ -340,3 +340,36 @@ def test_a_check_over_its_memory_cap_is_counted_under_its_own_reason(monkeypatch
         stats.update(result["stats"])
     assert stats["rejected: automaton over memory cap"] > 0
     assert stats["rejected: unsolvable on sampled maps"] == 0 and stats["hard"] == 0
+
+
+def test_a_compilation_over_its_cap_is_rejected_under_that_reason_and_never_cached(monkeypatch):
+    """Below the subset-construction cap the DFA is built; above it, AutomatonTooLarge (a one-line
+    user error) and, in the generator, the rejection reason of the memory caps, not cached."""
+    from ltl_datagen import automaton, hardness
+    from ltl_datagen.config import SplitSpec
+    from ltl_datagen.errors import AutomatonTooLarge
+
+    text = "F(a & X(b & X(c & X d)))"
+
+    def built(cap: int) -> bool:
+        automaton._compile_cached.cache_clear()
+        monkeypatch.setattr(automaton, "MAX_DFA_SUBSETS", cap)
+        try:
+            automaton.compile_formula(text)
+            return True
+        except AutomatonTooLarge as e:
+            assert f"subset-construction states would be {cap + 1:,} (cap {cap:,})" in str(e)
+            return False
+
+    needed = next(cap for cap in range(1, 50) if built(cap))  # the construction's state count
+    assert needed > 2 and not built(needed - 1)
+    hardness._REJECTED.clear()
+    verdict = hardness.judge(parse(text), SYMBOL, HardnessConfig())
+    assert verdict.reason == hardness.OVER_CAP and not hardness._REJECTED
+
+    monkeypatch.setattr(automaton, "MAX_DFA_SUBSETS", 2)  # nearly everything is over it now
+    automaton._compile_cached.cache_clear()
+    cfg = GenerationConfig(n_train=0, n_test=4, batch_size=4096)
+    result = run_task(cfg, SplitSpec("test-1-10", (1, 10), 4), 2, 0)
+    assert result["stats"]["rejected: automaton over memory cap"] > 0
+    automaton._compile_cached.cache_clear()

@@ -21,8 +21,18 @@ from functools import lru_cache
 import numpy as np
 
 from .domains import Domain
-from .errors import LtlDatagenError
+from .errors import AutomatonTooLarge, LtlDatagenError
 from .formula import Formula, parse
+
+#: Memory caps of one compilation; past one, :class:`AutomatonTooLarge` is raised before the
+#: structure is allocated (a generator then rejects the candidate, a user gets a one-line error).
+#: The caps sit far above anything the default corpora need (their largest minimal DFAs have a
+#: few dozen states): the Büchi automaton's post-end reachability matrix is states^2...
+MAX_NBA_STATES = 1 << 12
+#: ...the subset construction's states (each a row of letters)...
+MAX_DFA_SUBSETS = 1 << 16
+#: ...and the edge conditions evaluated on every valuation (one byte per valuation each).
+MAX_MASK_BYTES = 1 << 29
 
 
 @dataclass(frozen=True, eq=False)
@@ -168,27 +178,29 @@ def minimize(table: np.ndarray, accepting: np.ndarray) -> tuple[np.ndarray, np.n
     return new_table, new_acc
 
 
-def _letters(succ: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Group valuations the NFA cannot tell apart: ``(columns of succ per letter, letter of v)``.
+def _letters(masks: list[np.ndarray], width: int) -> tuple[np.ndarray, np.ndarray]:
+    """Group valuations no edge condition tells apart: ``(letter of each valuation, first
+    valuation of each letter)``.
 
-    Letters are numbered by their first valuation, so a breadth-first numbering over letters
-    equals one over valuations. Craft formulas with their closer twins have up to 2**18
+    Refined one distinct condition at a time, so memory stays O(valuations) whatever the number
+    of states. Letters are numbered by their first valuation, so a breadth-first numbering over
+    letters equals one over valuations. Craft formulas with their closer twins have up to 2**18
     valuations but only a handful of letters; everything after this runs on the letters.
     """
-    n, width = succ.shape
-    if succ.dtype == object:
-        index: dict[tuple[int, ...], int] = {}
-        inv = np.array([index.setdefault(col, len(index)) for col in map(tuple, succ.T.tolist())])
-        first = np.array([int(np.flatnonzero(inv == j)[0]) for j in range(len(index))])
-    else:
-        cols = np.ascontiguousarray(succ.T)
-        keys = cols.view(np.dtype((np.void, cols.dtype.itemsize * n))).reshape(width)
-        _, first, inv = np.unique(keys, return_index=True, return_inverse=True)
-        inv = inv.reshape(-1)
+    ids = np.zeros(width, dtype=np.int64)
+    seen: set[bytes] = set()
+    for mask in masks:
+        key = np.packbits(mask).tobytes()
+        if key in seen:
+            continue
+        seen.add(key)
+        _, ids = np.unique(ids * 2 + mask, return_inverse=True)
+        ids = ids.reshape(-1)
+    _, first, inv = np.unique(ids, return_index=True, return_inverse=True)
     order = np.argsort(first, kind="stable")
     rank = np.empty(len(order), dtype=np.int64)
     rank[order] = np.arange(len(order))
-    return succ[:, first[order]], rank[inv]
+    return rank[inv.reshape(-1)], first[order]
 
 
 def _eval_bdd(cond, var_to_bit: dict[int, int], bits: np.ndarray, memo: dict) -> np.ndarray:
@@ -241,22 +253,33 @@ def _spot_to_dfa(f_spot, propositions: tuple[str, ...]) -> tuple[np.ndarray, np.
             var_to_bit[aut.register_ap(a)] = propositions.index(name)
         else:
             raise LtlDatagenError(f"automaton proposition {name!r} is not among {propositions}")
-    big = n >= 63
-    succ = np.zeros((n, width), dtype=object if big else np.uint64)
+    formula_text = str(f_spot)
+    if n > MAX_NBA_STATES:
+        raise AutomatonTooLarge(formula_text, "Büchi automaton states", n, MAX_NBA_STATES)
     after_end = np.zeros((n, n), dtype=bool)  # edges usable once the word has ended (!alive)
     memo: dict = {}
+    edges: list[tuple[int, int, np.ndarray]] = []  # (source, target, valuations while alive)
     for s in range(n):
         for e in aut.out(s):
             mask = _eval_bdd(e.cond, var_to_bit, bits, memo)
+            if len(memo) * bits.shape[1] > MAX_MASK_BYTES:
+                raise AutomatonTooLarge(formula_text, "bytes of edge-condition tables",
+                                        len(memo) * bits.shape[1], MAX_MASK_BYTES)
             if mask[width:].any():
-                bit = (1 << e.dst) if big else np.uint64(1 << e.dst)
-                succ[s, mask[width:]] |= bit
+                edges.append((s, e.dst, mask[width:]))
             if mask[:width].any():
                 after_end[s, e.dst] = True
+    letter_of, first = _letters([m for _, _, m in edges], width)
+    # successor sets per (state, letter) as Python-int bit sets: exact for any number of states
+    succ_rows = [[0] * len(first) for _ in range(n)]
+    for s, d, mask in edges:
+        row, bit = succ_rows[s], 1 << d
+        for j in np.flatnonzero(mask[first]).tolist():
+            row[j] |= bit
     buchi = np.array([aut.state_is_accepting(s) for s in range(n)], dtype=bool)
     reach = after_end.copy()  # reach[s, d]: d reachable from s by >= 1 post-end steps
     while True:
-        grown = reach | ((reach.astype(np.int64) @ reach.astype(np.int64)) > 0)
+        grown = reach | ((reach.astype(np.float32) @ reach.astype(np.float32)) > 0)
         if np.array_equal(grown, reach):
             break
         reach = grown
@@ -264,25 +287,27 @@ def _spot_to_dfa(f_spot, propositions: tuple[str, ...]) -> tuple[np.ndarray, np.
     acc_states = lasso | (reach[:, lasso].any(axis=1) if lasso.any() else False)
     # Subset construction over letters (the NFA is usually deterministic already); the empty
     # set is the rejecting sink.
-    letters, letter_of = _letters(succ)
-    succ_rows = [[int(x) for x in row] for row in letters.tolist()]
     init = aut.get_init_state_number()
     ids = {1 << init: 0}
     subsets = [1 << init]
     rows: list[list[int]] = []
     for x in subsets:
-        nxt = [0] * letters.shape[1]
-        for s in range(n):
-            if (x >> s) & 1:
-                nxt = [a | b for a, b in zip(nxt, succ_rows[s])]
+        nxt = [0] * len(first)
+        rest = x
+        while rest:  # the members of x, lowest first
+            low = rest & -rest
+            nxt = [a | b for a, b in zip(nxt, succ_rows[low.bit_length() - 1])]
+            rest ^= low
         for key in nxt:
             if key not in ids:
+                if len(subsets) == MAX_DFA_SUBSETS:
+                    raise AutomatonTooLarge(formula_text, "subset-construction states",
+                                            len(subsets) + 1, MAX_DFA_SUBSETS)
                 ids[key] = len(subsets)
                 subsets.append(key)
         rows.append([ids[key] for key in nxt])
-    accepting = np.array(
-        [any(acc_states[s] for s in range(n) if (x >> s) & 1) for x in subsets], dtype=bool
-    )
+    acc_bits = sum(1 << s for s in np.flatnonzero(acc_states).tolist())
+    accepting = np.array([bool(x & acc_bits) for x in subsets], dtype=bool)
     small, accepting = minimize(np.array(rows, dtype=np.int64), accepting)
     return np.ascontiguousarray(small[:, letter_of]), accepting
 

@@ -50,7 +50,9 @@ class AutomatonTooLarge(LtlDatagenError):
     Raised *before* the structure is allocated, from the sizes already known, so that one bad
     candidate costs a rejection instead of gigabytes. The generator counts it under its own
     reason (``rejected: automaton over memory cap``), never as "unsolvable" or "too easy". Raised
-    today by the Craft solvability search (``ltl_envs.craft.planner.MAX_SEARCH_STATES``).
+    by the compilation to a DFA (``ltl_datagen.automaton.MAX_NBA_STATES``, ``MAX_DFA_SUBSETS``,
+    ``MAX_MASK_BYTES``) and by the Craft solvability search
+    (``ltl_envs.craft.planner.MAX_SEARCH_STATES``).
     """
 
     def __init__(self, formula: str, what: str, size: int, cap: int) -> None:

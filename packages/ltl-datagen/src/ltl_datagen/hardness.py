@@ -16,6 +16,7 @@ import numpy as np
 from .automaton import DFA, compile_formula, domain_propositions
 from .counting import acceptance_ratio, count_table
 from .domains import Domain
+from .errors import AutomatonTooLarge
 from .formula import Formula
 
 
@@ -84,6 +85,9 @@ def pattern_key(formula: Formula) -> str:
     return str(formula.replace_ap(names).canonicalize())
 
 
+#: The rejection reason of a formula whose compilation passed a memory cap of the automaton module
+#: (the same words the Craft solvability search's cap is counted under).
+OVER_CAP = "automaton over memory cap"
 _REJECTED: dict[tuple[str, str, HardnessConfig], str] = {}
 _CACHE_LIMIT = 500_000
 
@@ -99,7 +103,8 @@ def judge(formula: Formula, domain: Domain, config: HardnessConfig) -> Verdict:
     if reason is not None:
         return Verdict(formula, None, -1, float("nan"), reason, cached=True)
     verdict = _judge(formula, domain, config)
-    if not verdict.accepted:
+    if not verdict.accepted and verdict.reason != OVER_CAP:  # a cap depends on Spot's automaton,
+        # which may differ between renamings: never let the cache decide it
         if len(_REJECTED) >= _CACHE_LIMIT:
             _REJECTED.clear()
         _REJECTED[key] = verdict.reason
@@ -107,7 +112,10 @@ def judge(formula: Formula, domain: Domain, config: HardnessConfig) -> Verdict:
 
 
 def _judge(formula: Formula, domain: Domain, config: HardnessConfig) -> Verdict:
-    dfa = compile_formula(formula, domain_propositions(formula, domain))
+    try:
+        dfa = compile_formula(formula, domain_propositions(formula, domain))
+    except AutomatonTooLarge:
+        return Verdict(formula, None, -1, float("nan"), OVER_CAP)
     if dfa.n_states < config.min_states:
         return Verdict(formula, dfa, -1, float("nan"), "trivial automaton")
     if config.reject_constant and constant_accepted(dfa, config.horizon, domain):
