@@ -4,7 +4,8 @@
 
 Re-running continues where it stopped: a corpus whose shards exist is resumed (``ltl-datagen make
 --resume``), a run with a checkpoint is resumed (``ltl-agent train --resume``), a finished run is
-evaluated on every formula of every test split once (``eval.json`` next to its checkpoint). Runs
+evaluated on every formula of every test split once (``eval.json`` next to its checkpoint) and
+on the hand-written formula families (``families.json``, from ``ltl-datagen families``). Runs
 go two at a time with one torch thread each (what two cores do best); ``--hours`` stops the
 trainings at a deadline with the same effect as Ctrl-C (each finishes its update and checkpoints),
 so a time-boxed session leaves every run resumable; so does ``kill -TERM`` of this script (it
@@ -84,6 +85,10 @@ def make_corpus(name: str, jobs: int, dry: bool) -> None:
         subprocess.run(cmd, check=True)
 
 
+FAMILIES = CORPORA / "families.parquet"
+FAMILY_ARGS = ["--n", "200", "--seed", "0"]
+
+
 def run_state(run: Run) -> tuple[int, int] | None:
     """(env steps done, env steps planned) from the run's checkpoint; None before the first."""
     path = RESULTS / run.name / "checkpoint.safetensors"
@@ -111,11 +116,12 @@ def train_command(run: Run) -> list[str]:
             "--set", "threads=1"]
 
 
-def needs_eval(run: Run) -> bool:
+def needs_eval(run: Run, results: str) -> bool:
+    """Whether the finished run lacks an up-to-date ``results`` file (eval.json, families.json)."""
     state = run_state(run)
     if state is None or state[0] < state[1]:
         return False
-    path = RESULTS / run.name / "eval.json"
+    path = RESULTS / run.name / results
     if not path.exists():
         return True
     return json.loads(path.read_text()).get("env_steps") != state[0]
@@ -174,14 +180,24 @@ def main() -> None:
                 state = run_state(next(r for r in RUNS if r.name == name))
                 print(f"{name}: exit {p.returncode}, env steps {state}", flush=True)
         time.sleep(0.5 if args.dry_run else 10)
+    if not FAMILIES.exists():
+        cmd = ["ltl-datagen", "families", "-o", str(FAMILIES), *FAMILY_ARGS]
+        print("$", " ".join(cmd), flush=True)
+        if not args.dry_run:
+            subprocess.run(cmd, check=True)
     for run in runs:
-        if needs_eval(run) and not args.dry_run and not asked["stop"]:
-            cmd = ["ltl-agent", "eval", str(RESULTS / run.name), str(corpus_path(run.corpus))]
-            print("$", " ".join(cmd), flush=True)
-            subprocess.run(cmd, check=True, env=env, cwd=ROOT)
-    done = [str(RESULTS / r.name) for r in RUNS if (RESULTS / r.name / "eval.json").exists()]
-    if done:
-        subprocess.run(["ltl-agent", "table", *done], check=False)
+        for results, corpus in (("eval.json", corpus_path(run.corpus)),
+                                ("families.json", FAMILIES)):
+            if needs_eval(run, results) and not args.dry_run and not asked["stop"]:
+                out = RESULTS / run.name
+                cmd = ["ltl-agent", "eval", str(out), str(corpus), "--json-out",
+                       str(out / results)]
+                print("$", " ".join(cmd), flush=True)
+                subprocess.run(cmd, check=True, env=env, cwd=ROOT)
+    for results in ("eval.json", "families.json"):
+        done = [str(RESULTS / r.name) for r in RUNS if (RESULTS / r.name / results).exists()]
+        if done:
+            subprocess.run(["ltl-agent", "table", *done, "--results", results], check=False)
 
 
 if __name__ == "__main__":

@@ -84,6 +84,17 @@ def test_split_option_picks_columns(base_run, tmp_path):
     assert "test-1-10" in header and "test-in" not in header
 
 
+def test_results_option_tabulates_another_evaluation_file(base_run, tmp_path):
+    run = _variant(base_run, tmp_path, "o1", "ours", 1, {"test-in": 0.5, "test-1-10": 0.25})
+    ev = json.loads((run / "eval.json").read_text())
+    for r in ev["results"]:
+        r["split"] = "family-" + r["split"]
+    (run / "families.json").write_text(json.dumps(ev))
+    result = CliRunner().invoke(main, ["table", str(run), "--results", "families.json"])
+    assert result.exit_code == 0, result.output
+    assert "| family-test-in | family-test-1-10 |" in result.output.splitlines()[0]
+
+
 def test_a_run_without_eval_json_or_with_a_corrupt_one_is_a_one_line_error(base_run, tmp_path):
     run = tmp_path / "r"
     shutil.copytree(base_run, run)

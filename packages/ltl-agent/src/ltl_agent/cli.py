@@ -260,12 +260,14 @@ def plot(runs, out, splits, title) -> None:
 @main.command()
 @click.argument("runs", nargs=-1, required=True, type=click.Path(file_okay=False))
 @click.option("--split", "splits", multiple=True, help="Columns (default: every test split).")
-def table(runs, splits) -> None:
+@click.option("--results", "results_file", default="eval.json", show_default=True,
+              help="The evaluation file in each run folder to tabulate (see eval --json-out).")
+def table(runs, splits, results_file) -> None:
     """Results table (markdown) of RUNS: one row per model and corpus, mean and min-max over
     seeds (one seed: its 95% Wilson interval), read from each run's eval.json."""
     from .table import markdown_table, read_run
 
-    results = [_run(read_run, Path(r)) for r in runs]
+    results = [_run(read_run, Path(r), results_file) for r in runs]
     click.echo(_run(markdown_table, results, list(splits) or None), nl=False)
 
 

@@ -50,11 +50,15 @@ class Row:
     runs: list[RunResult] = field(default_factory=list)
 
 
-def read_run(path: Path) -> RunResult:
-    """Read a run directory; a missing or malformed file is a :class:`CheckpointError` naming it."""
+def read_run(path: Path, results_file: str = "eval.json") -> RunResult:
+    """Read a run directory; a missing or malformed file is a :class:`CheckpointError` naming it.
+
+    ``results_file`` is the evaluation to tabulate (``ltl-agent eval --json-out``), e.g. the
+    hand-written families' ``families.json`` beside the corpus splits' ``eval.json``.
+    """
     path = Path(path)
     config = _json(path / "config.json")
-    results = _json(path / "eval.json", hint="run `ltl-agent eval RUN CORPUS` first")
+    results = _json(path / results_file, hint="run `ltl-agent eval RUN CORPUS` first")
     try:
         rows = [r for r in results["results"] if r["seed"] == results["results"][0]["seed"]]
         success = {r["split"]: float(r["success"]) for r in rows}
