@@ -43,7 +43,9 @@ def test_splits_have_their_sizes_ranges_and_pairs(small_corpus):
             lo, hi = ranges[s]
             assert lo <= r.formula.size <= hi
     train = list(c.records("train"))
-    assert [r.pair_id for r in train] == [i // 2 for i in range(40)]
+    pairs = [r.pair_id for r in train]  # pairs adjacent (A then B), in shuffled order
+    assert sorted(pairs) == [i // 2 for i in range(40)] and pairs[::2] == pairs[1::2]
+    assert pairs != sorted(pairs)
     assert [r.mutant for r in train] == [i % 2 == 1 for i in range(40)]
 
 
@@ -373,3 +375,32 @@ def test_a_compilation_over_its_cap_is_rejected_under_that_reason_and_never_cach
     result = run_task(cfg, SplitSpec("test-1-10", (1, 10), 4), 2, 0)
     assert result["stats"]["rejected: automaton over memory cap"] > 0
     automaton._compile_cached.cache_clear()
+
+
+def test_splits_are_written_in_a_seeded_random_order_with_test_in_pointing_at_its_train_rows():
+    """Generation order is biased (the blind cap fills early): the written order is shuffled per
+    split, ids follow it, and each test-in row's source_id is the id of an identical train row."""
+    from ltl_datagen.generate import shuffle_splits
+
+    rows = [{"id": i, "split": "train", "formula": f"f{i}", "source_id": -1, "pair_id": i // 2,
+             "mutant": i % 2 == 1} for i in range(50)]
+    rows += [{"id": 50 + k, "split": "test-in", "formula": f"f{j}", "source_id": j}
+             for k, j in enumerate(range(0, 50, 5))]
+    rows += [{"id": 60 + i, "split": "test-1-10", "formula": f"g{i}", "source_id": -1}
+             for i in range(30)]
+    out = shuffle_splits(rows, seed=4)
+    assert [r["id"] for r in out] == list(range(len(rows)))
+    assert [r["split"] for r in out] == [r["split"] for r in rows]  # splits stay contiguous
+    for name in ("train", "test-in", "test-1-10"):
+        before = [r["formula"] for r in rows if r["split"] == name]
+        after = [r["formula"] for r in out if r["split"] == name]
+        assert sorted(after) == sorted(before) and after != before
+    train = [r for r in out if r["split"] == "train"]
+    assert all(a["pair_id"] == b["pair_id"] and not a["mutant"] and b["mutant"]
+               for a, b in zip(train[::2], train[1::2]))  # a pair moves as one, A first
+    by_id = {r["id"]: r for r in out}
+    for r in out:
+        if r["split"] == "test-in":
+            assert by_id[r["source_id"]]["split"] == "train"
+            assert by_id[r["source_id"]]["formula"] == r["formula"]
+    assert out == shuffle_splits(rows, seed=4) and out != shuffle_splits(rows, seed=5)

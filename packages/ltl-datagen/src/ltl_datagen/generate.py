@@ -490,7 +490,7 @@ def make_corpus(
     finally:
         if client is not None:
             client.close()
-    rows = _assemble(config, results)
+    rows = shuffle_splits(_assemble(config, results), config.seed)
     blind = _blind_bounds(config, rows)
     stats = _stats(config, results, time.perf_counter() - start, jobs, backend)
     stats["blind"] = blind
@@ -596,6 +596,41 @@ def _assemble(config: GenerationConfig, results: dict[str, SplitResult]) -> list
         if name != "train":
             for row in results[name].rows:
                 add(row, name)
+    return out
+
+
+def shuffle_splits(rows: list[dict], seed: int) -> list[dict]:
+    """Rows of each split in a seeded random order (a diversity pair stays together, A before B);
+    ids renumbered in the new order and test-in's ``source_id`` pointed at its train row's new id.
+
+    Generation order is not random: the blind cap admits a probe's formulas until its share is
+    used up, so early tasks hold more of them, and the first formulas of a split in generation
+    order were a biased sample (of the default corpus's test-in, the trace a trained formula-blind
+    agent settled on solved 0.19 of the first 512 formulas and 0.098 of the whole split).
+    Shuffled, every prefix of a split is a uniform sample, which is what ``--max-formulas``
+    evaluations and ``head()`` readers assume.
+    """
+    by_split: dict[str, list[dict]] = {}
+    for r in rows:
+        by_split.setdefault(r["split"], []).append(r)
+    out: list[dict] = []
+    new_id: dict[tuple[str, int], int] = {}
+    for index, (name, members) in enumerate(by_split.items()):
+        groups: dict[tuple[int, int], list[dict]] = {}  # a diversity pair moves as one
+        for k, r in enumerate(members):
+            pair = r.get("pair_id", -1)
+            groups.setdefault((0, pair) if pair >= 0 else (1, k), []).append(r)
+        rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(2_000, index)))
+        keys = list(groups)
+        for j in rng.permutation(len(keys)):
+            for member in groups[keys[int(j)]]:
+                row = dict(member)
+                new_id[(name, row["id"])] = len(out)
+                row["id"] = len(out)
+                out.append(row)
+    for row in out:
+        if row["split"] == "test-in" and row.get("source_id", -1) >= 0:
+            row["source_id"] = new_id[("train", row["source_id"])]
     return out
 
 
