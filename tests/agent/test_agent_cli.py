@@ -5,10 +5,21 @@ from __future__ import annotations
 import json
 import shutil
 
+import pytest
 from click.testing import CliRunner
 
 from ltl_agent.cli import main
 from ltl_agent.plot import run_labels
+
+
+def test_seed_band_is_mean_min_max_at_the_points_all_runs_reached():
+    from ltl_agent.plot import seed_band
+
+    xs, mean, lo, hi = seed_band([([1, 2, 3], [0.1, 0.2, 0.3]), ([1, 2], [0.3, 0.6])])
+    assert xs == [1, 2]
+    assert mean.tolist() == pytest.approx([0.2, 0.4])
+    assert lo.tolist() == [0.1, 0.2] and hi.tolist() == [0.3, 0.6]
+    assert seed_band([])[0] == [] and seed_band([([1], [0.5]), ([2], [0.5])])[0] == []
 
 
 def test_train_eval_plot_round_trip(symbol_corpus, tmp_path):
@@ -34,6 +45,9 @@ def test_train_eval_plot_round_trip(symbol_corpus, tmp_path):
     assert r.exit_code == 0, r.output
     assert out.read_bytes()[:4] == b"\x89PNG"
     assert run_labels([run, twin]) == [f"{tmp_path.name}/run", "other/run"]
+    r = CliRunner().invoke(main, ["plot", str(run), str(twin), "--by-model", "--out", str(out)])
+    assert r.exit_code == 0, r.output
+    assert out.read_bytes()[:4] == b"\x89PNG"
     for seeds in ("a,b", ","):
         r = CliRunner().invoke(main, ["eval", str(run), str(symbol_corpus), "--seeds", seeds])
         assert r.exit_code == 2 and "--seeds" in r.output and "Traceback" not in r.output

@@ -249,11 +249,14 @@ def run_cmd(run, formula, seed, horizon, map_seed) -> None:
 @click.option("--out", type=click.Path(dir_okay=False), default="curves.png", show_default=True)
 @click.option("--split", "splits", multiple=True, help="Only these splits.")
 @click.option("--title", default="")
-def plot(runs, out, splits, title) -> None:
+@click.option("--by-model", is_flag=True,
+              help="One line per model and corpus: mean over its runs (seeds), min-max band.")
+def plot(runs, out, splits, title, by_model) -> None:
     """Learning curves (success per split vs env steps) of several runs on one figure."""
     from .plot import plot_runs
 
-    path = _run(plot_runs, [Path(r) for r in runs], Path(out), list(splits) or None, title)
+    path = _run(plot_runs, [Path(r) for r in runs], Path(out), list(splits) or None, title,
+                by_model)
     click.echo(f"wrote {path}")
 
 

@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import json
 from collections import defaultdict
 from pathlib import Path
+
+import numpy as np
 
 from ltl_datagen.files import atomic_write
 
@@ -13,10 +16,16 @@ from .metrics import read_metrics
 
 
 def plot_runs(
-    runs: list[Path], out: Path, splits: list[str] | None = None, title: str = ""
+    runs: list[Path], out: Path, splits: list[str] | None = None, title: str = "",
+    by_model: bool = False,
 ) -> Path:
     """One panel per split, one line per run (label: the shortest path suffix that tells the runs
-    apart, so ``a/run`` and ``b/run`` stay two lines)."""
+    apart, so ``a/run`` and ``b/run`` stay two lines).
+
+    ``by_model``: one line per (model, corpus) of the runs' config.json instead, the mean over
+    its runs (training seeds) with their min-max as a band, at the evaluation points all of them
+    reached.
+    """
     import matplotlib
 
     matplotlib.use("Agg")
@@ -54,11 +63,16 @@ def plot_runs(
     names = sorted(curves, key=lambda s: (s != "test-in", s))
     fig, axes = plt.subplots(1, len(names), figsize=(4.2 * len(names), 3.4), squeeze=False,
                              sharey=True)
+    groups = _model_groups(runs, labels) if by_model else {label: [label] for label in labels}
     for ax, split in zip(axes[0], names):
-        for label in labels:
-            if label in curves[split]:
-                xs, ys = curves[split][label]
-                ax.plot(xs, ys, label=label, lw=1.6)
+        for name, members in groups.items():
+            have = [curves[split][m] for m in members if m in curves[split]]
+            xs, mean, lo, hi = seed_band(have)
+            if not xs:
+                continue
+            line = ax.plot(xs, mean, label=name, lw=1.6)[0]
+            if len(have) > 1:
+                ax.fill_between(xs, lo, hi, alpha=0.2, color=line.get_color(), lw=0)
         ax.set_title(split)
         ax.set_xlabel("env steps")
         ax.set_ylim(-0.02, 1.02)
@@ -71,6 +85,42 @@ def plot_runs(
     atomic_write(out, lambda tmp: fig.savefig(tmp, dpi=120, format=fmt))
     plt.close(fig)
     return out
+
+
+def seed_band(
+    curves: list[tuple[list[float], list[float]]],
+) -> tuple[list[float], np.ndarray, np.ndarray, np.ndarray]:
+    """Mean, min and max over several runs' (xs, ys) curves at the xs all of them have."""
+    if not curves:
+        return [], np.empty(0), np.empty(0), np.empty(0)
+    common = sorted(set.intersection(*(set(xs) for xs, _ in curves)))
+    ys = np.array([[dict(zip(xs, vals))[x] for x in common] for xs, vals in curves])
+    if not common:
+        return [], np.empty(0), np.empty(0), np.empty(0)
+    return common, ys.mean(axis=0), ys.min(axis=0), ys.max(axis=0)
+
+
+def _model_groups(runs: list[Path], labels: list[str]) -> dict[str, list[str]]:
+    """Run labels grouped by (model, corpus) from each run's config.json, legend names with the
+    number of seeds."""
+    keys = []
+    for run in runs:
+        path = Path(run) / "config.json"
+        try:
+            config = json.loads(path.read_text())
+            keys.append((str(config["model"]),
+                         Path(str(config.get("extra", {}).get("corpus", "?"))).name))
+        except (OSError, ValueError, KeyError, TypeError) as e:
+            raise CheckpointError(f"{path}: cannot read the run's model ({e})") from None
+    corpora = {c for _, c in keys}
+    groups: dict[str, list[str]] = {}
+    members: dict[tuple[str, str], list[str]] = defaultdict(list)
+    for key, label in zip(keys, labels):
+        members[key].append(label)
+    for (model, corpus), labs in members.items():
+        name = model if len(corpora) == 1 else f"{model}, {corpus}"
+        groups[f"{name} ({len(labs)} seed{'s' if len(labs) > 1 else ''})"] = labs
+    return groups
 
 
 def run_labels(runs: list[Path]) -> list[str]:
