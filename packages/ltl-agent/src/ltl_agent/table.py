@@ -64,10 +64,12 @@ def read_run(path: Path, results_file: str = "eval.json") -> RunResult:
         success = {r["split"]: float(r["success"]) for r in rows}
         formulas = {r["split"]: int(r["formulas"]) for r in rows}
         ci = {r["split"]: (float(r["ci_low"]), float(r["ci_high"])) for r in rows}
-        model, seed = str(config["model"]), int(config["seed"])
+        # runs of other tools (scripts/sb3_baseline.py) name their model in eval.json
+        model, seed = str(config.get("model", results["model"])), int(config["seed"])
     except (KeyError, TypeError, ValueError, IndexError) as e:
         raise CheckpointError(f"{path}: config.json or eval.json lacks {e}") from None
-    corpus = Path(str(config.get("extra", {}).get("corpus", results.get("corpus", "?")))).name
+    corpus = Path(str(config.get("extra", {}).get("corpus") or config.get("corpus")
+                      or results.get("corpus", "?"))).name
     wall = _wall_times(path / "train.csv")
     reached = best = None
     eval_csv = path / "eval.csv"
