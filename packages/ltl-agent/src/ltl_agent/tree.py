@@ -37,6 +37,37 @@ from .errors import UnsupportedOperatorError
 OPERATOR_ARITY: dict[str, int] = {"!": 1, "X": 1, "F": 1, "G": 1, "&": 2, "|": 2, "U": 2}
 
 
+class GRUGates(torch.autograd.Function):
+    """A GRU's gate arithmetic from its pre-activations, with a hand-written backward:
+    ``r, z = sigmoid(rz)``, ``cand = tanh(i_n + r * h_n)``, ``h = cand + z * (h_prev - cand)``
+    (``h_prev`` None: zero), as torch's GRU cell. One autograd node instead of about ten per
+    tree level: measured 9% more env steps per CPU-second of the whole update (Symbol, 256 envs),
+    where the same idea per (level, kind) group was slower (more Python calls than it saved)."""
+
+    @staticmethod
+    def forward(ctx, rz, i_n, h_n, h_prev):
+        s = torch.sigmoid(rz)
+        r, z = s.chunk(2, 1)
+        cand = torch.tanh(torch.addcmul(i_n, r, h_n))
+        h = (1 - z) * cand if h_prev is None else torch.addcmul(cand, z, h_prev - cand)
+        ctx.save_for_backward(s, cand, h_n, h_prev)
+        return h
+
+    @staticmethod
+    def backward(ctx, gh):
+        s, cand, h_n, h_prev = ctx.saved_tensors
+        r, z = s.chunk(2, 1)
+        if h_prev is None:
+            g_z = -gh * cand
+            g_prev = None
+        else:
+            g_z = gh * (h_prev - cand)
+            g_prev = gh * z if ctx.needs_input_grad[3] else None
+        g_a = (gh - gh * z) * (1 - cand * cand)
+        g_rz = torch.cat([g_a * h_n, g_z], 1) * s * (1 - s)
+        return g_rz, g_a, g_a * r, g_prev
+
+
 class NodeNet(nn.Module):
     """The sub-network of one node type: a GRU stack (or, for "no time", a feed-forward stack).
 
@@ -589,10 +620,7 @@ class TreeNetwork(nn.Module):
                         rz, i_n = g_rz + h_rz, g_n
                     else:
                         h_n = p_parts[2]
-                    r, z = torch.sigmoid(rz).chunk(2, 1)
-                    cand = torch.tanh(i_n + r * h_n)
-                    # h' = (1 - z) * cand + z * h, in the form of torch's GRU cell
-                    states.append((1 - z) * cand if h_l is None else cand + z * (h_l - cand))
+                    states.append(GRUGates.apply(rz, i_n, h_n, h_l))
                 else:
                     states.append(torch.tanh(gi if layer else a0))
             flat = torch.cat(states, 1) if L > 1 else states[0]
