@@ -118,8 +118,11 @@ def markdown_table(runs: list[RunResult], splits: list[str] | None = None) -> st
             f"first {EFFICIENCY_TARGET:g} on {EFFICIENCY_SPLIT} (steps, wall)"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for row in group_runs(runs):
-        cells = [row.model, row.corpus, ",".join(str(r.seed) for r in row.runs),
-                 _steps(min(r.env_steps for r in row.runs))]
+        lo_steps, hi_steps = (f(r.env_steps for r in row.runs) for f in (min, max))
+        steps = _steps(lo_steps)
+        if hi_steps != lo_steps:  # seeds stopped at different points: say so
+            steps += f"-{_steps(hi_steps)}"
+        cells = [row.model, row.corpus, ",".join(str(r.seed) for r in row.runs), steps]
         for split in splits:
             have = [r for r in row.runs if split in r.success]
             if not have:
