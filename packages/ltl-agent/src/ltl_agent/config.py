@@ -49,8 +49,10 @@ class A2CConfig:
     """fused: per step one product per kind for everything known before the step (observation,
     down message, previous state), then per level only the child-message products per kind and
     the gate arithmetic once for the whole level; kind: one GRU call per (level, kind) group, the
-    direct batching. The same function (tests check both against the per-node reference); fused
-    measured 1.1-1.4x faster (benchmarks/bench_agent.py)."""
+    direct batching. The same function (tests check both against the per-node reference).
+    Measured (benchmarks/bench_agent.py, default corpus): fused 1.5x (1 thread) / 1.7x (2) the
+    speed of kind at 256 envs, but 0.79x / 1.06x at 4,096 envs, where its large gathers cost
+    more than the calls it saves: pick kind for very large batches."""
     # -- A2C (paper: RMSprop, entropy 0.1, gamma 0.9; code: GAE 0.95, value 0.5, clip 0.5)
     num_envs: int = 256
     rollout_steps: int = 15
