@@ -77,7 +77,9 @@ def make_corpus(name: str, jobs: int, dry: bool) -> None:
     if out.exists():
         return
     cmd = ["ltl-datagen", "make", *CORPUS_ARGS[name], "-o", str(out), "-j", str(jobs)]
-    if Path(f"{out}.parts").exists():
+    from ltl_datagen.generate import parts_folder
+
+    if parts_folder(out).exists():
         cmd.append("--resume")
     print("$", " ".join(cmd), flush=True)
     if not dry:
@@ -91,18 +93,14 @@ FAMILY_ARGS = ["--n", "200", "--seed", "0"]
 
 def run_state(run: Run) -> tuple[int, int] | None:
     """(env steps done, env steps planned) from the run's checkpoint; None before the first."""
-    path = RESULTS / run.name / "checkpoint.safetensors"
-    if not path.exists():
-        return None
-    from safetensors import safe_open
+    from ltl_agent.checkpoint import CHECKPOINT, load_checkpoint
 
-    with safe_open(str(path), "pt") as f:
-        meta = f.metadata()
-    counters = json.loads(meta["counters"])
-    config = json.loads(meta["config"])
-    per_update = config["num_envs"] * config["rollout_steps"]
-    planned = max(1, config["total_env_steps"] // per_update) * per_update
-    return int(counters["env_steps"]), planned
+    out = RESULTS / run.name
+    if not (out / CHECKPOINT).exists():
+        return None
+    ckpt = load_checkpoint(out)
+    c = ckpt.config
+    return int(ckpt.counters["env_steps"]), c.updates * c.num_envs * c.rollout_steps
 
 
 def train_command(run: Run) -> list[str]:

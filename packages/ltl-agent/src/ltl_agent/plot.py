@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 from collections import defaultdict
 from pathlib import Path
 
@@ -94,24 +93,23 @@ def seed_band(
     if not curves:
         return [], np.empty(0), np.empty(0), np.empty(0)
     common = sorted(set.intersection(*(set(xs) for xs, _ in curves)))
-    ys = np.array([[dict(zip(xs, vals))[x] for x in common] for xs, vals in curves])
     if not common:
         return [], np.empty(0), np.empty(0), np.empty(0)
+    ys = np.array([[dict(zip(xs, vals))[x] for x in common] for xs, vals in curves])
     return common, ys.mean(axis=0), ys.min(axis=0), ys.max(axis=0)
 
 
 def _model_groups(runs: list[Path], labels: list[str]) -> dict[str, list[str]]:
     """Run labels grouped by (model, corpus) from each run's config.json, legend names with the
     number of seeds."""
+    from .table import model_and_corpus, read_config
+
     keys = []
     for run in runs:
-        path = Path(run) / "config.json"
         try:
-            config = json.loads(path.read_text())
-            keys.append((str(config["model"]),
-                         Path(str(config.get("extra", {}).get("corpus", "?"))).name))
-        except (OSError, ValueError, KeyError, TypeError) as e:
-            raise CheckpointError(f"{path}: cannot read the run's model ({e})") from None
+            keys.append(model_and_corpus(read_config(run)))
+        except (KeyError, TypeError) as e:
+            raise CheckpointError(f"{Path(run) / 'config.json'}: no model ({e})") from None
     corpora = {c for _, c in keys}
     groups: dict[str, list[str]] = {}
     members: dict[tuple[str, str], list[str]] = defaultdict(list)

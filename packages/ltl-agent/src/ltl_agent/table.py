@@ -57,19 +57,17 @@ def read_run(path: Path, results_file: str = "eval.json") -> RunResult:
     hand-written families' ``families.json`` beside the corpus splits' ``eval.json``.
     """
     path = Path(path)
-    config = _json(path / "config.json")
+    config = read_config(path)
     results = _json(path / results_file, hint="run `ltl-agent eval RUN CORPUS` first")
     try:
         rows = [r for r in results["results"] if r["seed"] == results["results"][0]["seed"]]
         success = {r["split"]: float(r["success"]) for r in rows}
         formulas = {r["split"]: int(r["formulas"]) for r in rows}
         ci = {r["split"]: (float(r["ci_low"]), float(r["ci_high"])) for r in rows}
-        # runs of other tools (scripts/sb3_baseline.py) name their model in eval.json
-        model, seed = str(config.get("model", results["model"])), int(config["seed"])
+        model, corpus = model_and_corpus(config, results)
+        seed = int(config["seed"])
     except (KeyError, TypeError, ValueError, IndexError) as e:
         raise CheckpointError(f"{path}: config.json or eval.json lacks {e}") from None
-    corpus = Path(str(config.get("extra", {}).get("corpus") or config.get("corpus")
-                      or results.get("corpus", "?"))).name
     wall = _wall_times(path / "train.csv")
     reached = best = None
     eval_csv = path / "eval.csv"
@@ -93,6 +91,23 @@ def read_run(path: Path, results_file: str = "eval.json") -> RunResult:
         wall_time=max(wall.values()) if wall else float("nan"),
         success=success, formulas=formulas, ci=ci, reached=reached, best=best,
     )
+
+
+def model_and_corpus(
+    config: dict[str, Any], results: dict[str, Any] | None = None
+) -> tuple[str, str]:
+    """A run's model and corpus file name, from its config.json (and its eval.json: runs of
+    other tools, such as scripts/sb3_baseline.py, name their model only there)."""
+    results = results or {}
+    model = str(config["model"] if "model" in config else results["model"])
+    corpus = (config.get("extra", {}).get("corpus") or config.get("corpus")
+              or results.get("corpus", "?"))
+    return model, Path(str(corpus)).name
+
+
+def read_config(path: Path) -> dict[str, Any]:
+    """A run's config.json; :class:`CheckpointError` naming the file if missing or malformed."""
+    return _json(Path(path) / "config.json")
 
 
 def group_runs(runs: list[RunResult]) -> list[Row]:

@@ -303,6 +303,16 @@ def make(
         )
 
 
+def _check_output(output: Path, force: bool) -> None:
+    """A corpus is written to a .parquet file, and never over one unless ``--force``."""
+    if output.suffix.lower() != ".parquet":
+        raise click.ClickException(
+            f"output {output} does not end in .parquet; a corpus is a Parquet file"
+        )
+    if output.exists() and not force:
+        raise click.ClickException(f"{output} exists; pass --force to overwrite it")
+
+
 def _check_make_options(
     ctx: click.Context, output: Path, domain: str, backend: str, resume: bool, force: bool
 ) -> None:
@@ -310,18 +320,13 @@ def _check_make_options(
     from .generate import parts_folder
 
     given = lambda name: ctx.get_parameter_source(name) not in (None, ParameterSource.DEFAULT)
-    if output.suffix.lower() != ".parquet":
-        raise click.ClickException(
-            f"output {output} does not end in .parquet; a corpus is a Parquet file"
-        )
     parts = parts_folder(output)
-    if output.exists() and not force:
-        if resume and not parts.exists():
-            raise click.ClickException(
-                f"nothing to resume: there is no {parts}, and {output} is already there; "
-                "pass --force to regenerate it"
-            )
-        raise click.ClickException(f"{output} exists; pass --force to overwrite it")
+    if output.exists() and not force and resume and not parts.exists():
+        raise click.ClickException(
+            f"nothing to resume: there is no {parts}, and {output} is already there; "
+            "pass --force to regenerate it"
+        )
+    _check_output(output, force)
     if resume and not parts.exists():
         click.echo(f"note: there is no {parts} to resume from; starting a new run", err=True)
     if domain != "craft" and given("craft_maps"):
@@ -383,10 +388,7 @@ def families(output, n, seed, horizon, names, force) -> None:
     from .domains import SYMBOL
     from .families import FAMILIES, family_formulas
 
-    if output.exists() and not force:
-        raise click.ClickException(f"{output} exists; pass --force to overwrite it")
-    if output.suffix != ".parquet":
-        raise click.BadParameter(f"{output}: a corpus file ends in .parquet", param_hint="-o")
+    _check_output(output, force)
     chosen = list(names) or list(FAMILIES)
     splits = {name: _run(family_formulas, name, SYMBOL, n, seed) for name in chosen}
     _run(write_formula_list, output, splits, SYMBOL, horizon)

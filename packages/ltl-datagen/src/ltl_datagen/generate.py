@@ -38,7 +38,7 @@ from .corpus import FormulaRecord, dfa_from_row, write_corpus
 from .domains import Domain, get_domain
 from .errors import AutomatonTooLarge, GenerationError, LtlDatagenError, first_line
 from .formula import Formula
-from .hardness import Verdict, judge
+from .hardness import OVER_CAP, Verdict, judge
 from .mutation import find_partner
 from .shards import ShardStore
 from .trees import sample_trees, tree_counts
@@ -175,7 +175,7 @@ def run_task(
             )
         except AutomatonTooLarge:
             timing["solvability_s"] += time.perf_counter() - start
-            stats["rejected: automaton over memory cap"] += 1
+            stats[f"rejected: {OVER_CAP}"] += 1
             return True
         timing["solvability_s"] += time.perf_counter() - start
         if not ok:
