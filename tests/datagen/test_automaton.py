@@ -169,3 +169,16 @@ def test_wide_alphabets_compile_through_letter_classes():
         vals = rng.integers(0, 4096, n)
         trace = [frozenset(p for i, p in enumerate(props) if (v >> i) & 1) for v in vals]
         assert dfa.accepts(trace) == holds(f, trace)
+
+
+@pytest.mark.parametrize("text", ["a & !a", "F a & G !a", "X[!] X[!] false", "G(a & X[!] a)"])
+def test_an_unsatisfiable_formula_is_the_one_rejecting_state(text):
+    """Spot's automaton is empty: the shortcut returns the minimal DFA without edge tables."""
+    from ltl_datagen.automaton import _spot_to_dfa
+
+    dfa = compile_formula(text, ("a", "b"))
+    assert dfa.n_states == 1 and not dfa.accepting.any() and (dfa.table == 0).all()
+    assert dfa.table.shape == (1, 4)
+    import spot
+
+    assert _spot_to_dfa(spot.formula("a & !a"), ("a",))[0].shape == (1, 2)

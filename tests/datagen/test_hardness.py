@@ -146,3 +146,31 @@ def test_rejections_are_cached_by_renaming_and_never_change_the_verdict():
     assert first.reason == again.reason == "acceptance ratio too high"
     assert again.cached and not first.cached and again.dfa is None
     assert not judge(parse(TEN), SYMBOL, CFG).cached  # accepted formulas are never cached
+
+
+def test_sorting_operands_after_a_renaming_is_spots_canonical_form():
+    """pattern_key skips Spot's round trip: on canonical formulas with renamed propositions,
+    re-sorting the operands of & and | gives exactly what canonicalize would."""
+    from ltl_datagen.formula import Formula
+    from ltl_datagen.trees import sample_trees
+
+    rng = np.random.default_rng(11)
+    batch = sample_trees(rng.integers(3, 16, 400), SYMBOL, rng)
+    swap = {p: Formula("ap", (), q) for p, q in zip("abcde", "ecadb")}
+    for i in range(len(batch)):
+        f = batch.to_formula(i, SYMBOL).canonicalize().replace_ap(swap)
+        assert str(f.sort_operands()) == str(f.canonicalize()), f
+
+
+def test_a_memory_cap_is_never_remembered_and_other_reasons_are():
+    from ltl_datagen import hardness
+
+    hardness._REJECTED.clear()
+    hardness.remember_rejection(SYMBOL, b"raw", CFG, hardness.OVER_CAP)
+    hardness.remember_rejection(SYMBOL, b"ok", CFG, "")
+    assert hardness.cached_rejection(SYMBOL, b"raw", CFG) is None
+    assert hardness.cached_rejection(SYMBOL, b"ok", CFG) is None
+    hardness.remember_rejection(SYMBOL, b"raw", CFG, "no accepted trace")
+    assert hardness.cached_rejection(SYMBOL, b"raw", CFG) == "no accepted trace"
+    assert hardness.cached_rejection(SYMBOL, "raw", CFG) is None  # str and bytes keys differ
+    hardness._REJECTED.clear()

@@ -7,7 +7,7 @@ import numpy as np
 from scipy import stats
 
 from ltl_datagen.domains import SYMBOL, Domain
-from ltl_datagen.formula import Formula
+from ltl_datagen.formula import Formula, parse
 from ltl_datagen.trees import formulas_to_batch, sample_shapes, sample_trees, tree_counts
 
 TINY = Domain("tiny", ("a", "b"), ("!", "X"), ("&", "U"))
@@ -62,3 +62,38 @@ def test_same_seed_same_trees():
         np.array_equal(x, y)
         for x, y in zip((a.arity, a.label, a.left, a.right), (b.arity, b.label, b.left, b.right))
     )
+
+
+def _first_occurrence_renaming(f: Formula) -> str:
+    names: dict[str, Formula] = {}
+    for n in f.walk():
+        if n.is_ap and n.name not in names:
+            names[n.name] = Formula("ap", (), f"p{len(names)}")
+    return str(f.replace_ap(names))
+
+
+def test_pattern_keys_are_equal_exactly_for_renamings():
+    """Keys of raw trees agree iff renaming propositions by first occurrence makes them equal."""
+    rng = np.random.default_rng(5)
+    batch = sample_trees(rng.integers(1, 7, 3000), SYMBOL, rng)  # small trees: many renamings
+    keys = batch.pattern_keys(np.arange(len(batch)), SYMBOL.k)
+    texts = [_first_occurrence_renaming(batch.to_formula(i, SYMBOL)) for i in range(len(batch))]
+    by_key: dict[bytes, str] = {}
+    by_text: dict[str, bytes] = {}
+    for key, text in zip(keys, texts):
+        assert by_key.setdefault(key, text) == text
+        assert by_text.setdefault(text, key) == key
+    assert len(by_key) < len(keys)  # the sample does hold renamings of each other
+
+
+def test_pattern_keys_of_a_subset_match_the_whole_batch():
+    rng = np.random.default_rng(6)
+    batch = sample_trees(rng.integers(1, 12, 200), SYMBOL, rng)
+    index = rng.permutation(len(batch))[:50]
+    assert batch.pattern_keys(index, SYMBOL.k) == [
+        batch.pattern_keys(np.arange(len(batch)), SYMBOL.k)[i] for i in index
+    ]
+    texts = ["b U (a U X b)", "a U (b U X a)", "a U (a U X b)"]
+    b = formulas_to_batch([parse(t) for t in texts], SYMBOL)
+    first, second, other = b.pattern_keys(np.arange(3), SYMBOL.k)
+    assert first == second != other

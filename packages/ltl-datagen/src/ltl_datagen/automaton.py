@@ -223,6 +223,14 @@ def _eval_bdd(cond, var_to_bit: dict[int, int], bits: np.ndarray, memo: dict) ->
     return out
 
 
+@lru_cache(maxsize=32)
+def _valuation_bits(m: int) -> np.ndarray:
+    """``bits[b, v]``: bit ``b`` of valuation ``v`` over ``m`` propositions plus ``alive``."""
+    bits = ((np.arange(2 << m)[None, :] >> np.arange(m + 1)[:, None]) & 1).astype(bool)
+    bits.flags.writeable = False
+    return bits
+
+
 def _spot_to_dfa(f_spot, propositions: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray]:
     """Minimal complete DFA of ``f_spot`` over ``propositions``.
 
@@ -241,9 +249,13 @@ def _spot_to_dfa(f_spot, propositions: tuple[str, ...]) -> tuple[np.ndarray, np.
     aut = spot.translate(spot.from_ltlf(f_spot, alive), "buchi", "sbacc", "low")
     m = len(propositions)
     width = 1 << m
+    if aut.is_empty():
+        # No finite word at all: the one-state rejecting DFA. Most random formulas that reach
+        # Spot in corpus generation are unsatisfiable; this skips their edge tables.
+        return np.zeros((1, width), dtype=np.int64), np.zeros(1, dtype=bool)
     n = aut.num_states()
     # Valuation bits 0..m-1 are the propositions, bit m is alive.
-    bits = ((np.arange(2 * width)[None, :] >> np.arange(m + 1)[:, None]) & 1).astype(bool)
+    bits = _valuation_bits(m)
     var_to_bit = {}
     for a in aut.ap():
         name = a.ap_name()

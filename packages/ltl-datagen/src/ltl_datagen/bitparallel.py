@@ -45,32 +45,47 @@ def traces_to_masks(valuations: np.ndarray, k: int) -> np.ndarray:
 
 
 def evaluate(batch: TreeBatch, masks: np.ndarray, horizon: int, domain: Domain) -> np.ndarray:
-    """Truth of every tree on every trace at position 0: bool array ``(len(batch), R)``."""
+    """Truth of every tree on every trace at position 0: bool array ``(len(batch), R)``.
+
+    Trees are visited largest first, so the trees alive at a pre-order column are a prefix of
+    that order and padding columns cost nothing; each operator reads only its own children's
+    rows. (Measured: about half the time of evaluating every column of every tree.)
+    """
     if not 1 <= horizon <= 31:
         raise ValueError("bit-parallel evaluation supports horizons 1..31")
     n, width = batch.arity.shape
     r = masks.shape[0]
     full = _DTYPE((1 << horizon) - 1)
     one = _DTYPE(1)
-    rows = np.arange(n)
-    val = np.zeros((width, n, r), dtype=_DTYPE)
+    order = np.argsort(-batch.n_nodes.astype(np.int64), kind="stable")
+    arity_all = batch.arity[order]
+    label_all = batch.label[order].astype(np.int64)
+    # Node (tree j of the sorted order, column t) is row t * n + j of one flat value table, so
+    # every read and write is a 1-D take/put of whole rows (much cheaper than 2-D fancy indexing).
+    base = np.arange(n, dtype=np.int64)
+    left_all = batch.left[order].astype(np.int64) * n + base[:, None]
+    right_all = batch.right[order].astype(np.int64) * n + base[:, None]
+    val = np.zeros((width * n, r), dtype=_DTYPE)
     un = {op: i for i, op in enumerate(domain.unary_ops)}
     bi = {op: i for i, op in enumerate(domain.binary_ops)}
     masks_t = np.ascontiguousarray(masks.T)  # (k, R)
+    live = np.arange(width)[None, :] < batch.n_nodes[order, None]
+    alive = live.sum(axis=0)  # trees with a node in each column: a prefix of the order
+    tree, col = np.nonzero((arity_all == 0) & live)  # every proposition node, all at once
+    val[col * n + tree] = masks_t[label_all[tree, col]]
     for t in range(width - 1, -1, -1):
-        arity = batch.arity[:, t]
-        label = batch.label[:, t].astype(np.int64)
-        out = val[t]
-        leaf = np.flatnonzero(arity == 0)
-        if leaf.size:
-            out[leaf] = masks_t[label[leaf]]
-        x = val[batch.left[:, t].astype(np.int64), rows]
-        y = val[batch.right[:, t].astype(np.int64), rows]
+        m = int(alive[t])
+        if not m:
+            continue
+        arity = arity_all[:m, t]
+        label = label_all[:m, t]
+        out = val[t * n : t * n + m]
+        unary_label = np.where(arity == 1, label, -1)
         for op, code in un.items():
-            sel = np.flatnonzero((arity == 1) & (label == code))
+            sel = np.flatnonzero(unary_label == code)
             if not sel.size:
                 continue
-            a = x[sel]
+            a = val.take(left_all[sel, t], axis=0)
             if op == "!":
                 out[sel] = a ^ full
             elif op == "X":
@@ -81,11 +96,12 @@ def evaluate(batch: TreeBatch, masks: np.ndarray, horizon: int, domain: Domain) 
                 out[sel] = _until(full, a ^ full, full) ^ full
             else:
                 raise ValueError(f"no bit-parallel rule for {op!r}")
+        binary_label = np.where(arity == 2, label, -1)
         for op, code in bi.items():
-            sel = np.flatnonzero((arity == 2) & (label == code))
+            sel = np.flatnonzero(binary_label == code)
             if not sel.size:
                 continue
-            a, b = x[sel], y[sel]
+            a, b = val.take(left_all[sel, t], axis=0), val.take(right_all[sel, t], axis=0)
             if op == "&":
                 out[sel] = a & b
             elif op == "|":
@@ -95,7 +111,9 @@ def evaluate(batch: TreeBatch, masks: np.ndarray, horizon: int, domain: Domain) 
             else:
                 raise ValueError(f"no bit-parallel rule for {op!r}")
     top = _DTYPE(1 << (horizon - 1))
-    return (val[0] & top) != 0
+    result = np.empty((n, r), dtype=bool)
+    result[order] = (val[:n] & top) != 0
+    return result
 
 
 def _until(x: np.ndarray, y: np.ndarray, full) -> np.ndarray:

@@ -270,6 +270,23 @@ class Formula:
         """Spot's parse of this formula (its trivial identities, flattening), operands sorted."""
         return Formula.from_spot(self.to_spot())
 
+    def sort_operands(self) -> Formula:
+        """The same tree with the operands of every ``&``/``|`` chain sorted by printed form.
+
+        On a canonical formula whose propositions were renamed this is what :meth:`canonicalize`
+        gives (a bijective renaming enables none of Spot's identities; only the operand order
+        changes), without the round trip through Spot.
+        """
+        if self.is_ap or not self.children:
+            return self
+        if self.op in _NARY:
+            parts = sorted((c.sort_operands() for c in _chain_operands(self, self.op)), key=str)
+            tree = parts[0]
+            for part in parts[1:]:
+                tree = Formula(self.op, (tree, part))
+            return tree
+        return Formula(self.op, tuple(c.sort_operands() for c in self.children))
+
     def skeleton(self) -> str:
         """The formula with every proposition blanked, invariant under reordering ``&``/``|``.
 

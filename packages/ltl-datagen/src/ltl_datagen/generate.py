@@ -38,7 +38,7 @@ from .corpus import FormulaRecord, dfa_from_row, write_corpus
 from .domains import Domain, get_domain
 from .errors import AutomatonTooLarge, GenerationError, LtlDatagenError, first_line
 from .formula import Formula
-from .hardness import OVER_CAP, Verdict, judge
+from .hardness import OVER_CAP, Verdict, cached_rejection, judge, remember_rejection
 from .mutation import find_partner
 from .shards import ShardStore
 from .trees import sample_trees, tree_counts
@@ -185,9 +185,19 @@ def run_task(
     lo, hi = split.size_range
     seen: set[str] = set()
     items: list[dict] = []
-    for i in np.flatnonzero(survive):
+    candidates = np.flatnonzero(survive)
+    tk = time.perf_counter()
+    raw_keys = batch.pattern_keys(candidates, domain.k)
+    timing["spot_and_count_s"] += time.perf_counter() - tk
+    for i, raw_key in zip(candidates.tolist(), raw_keys):
         ts = time.perf_counter()
-        f = batch.to_formula(int(i), domain).canonicalize()
+        reason = cached_rejection(domain, raw_key, hard)
+        if reason is not None:  # a renaming of this very tree was rejected: same verdict
+            stats["cached_rejections"] += 1
+            stats[f"rejected: {reason}"] += 1
+            timing["spot_and_count_s"] += time.perf_counter() - ts
+            continue
+        f = batch.to_formula(i, domain).canonicalize()
         canon = str(f)  # the printed canonical tree is the canonical string
         if not lo <= f.size <= hi:
             stats["size_changed_by_canonical_form"] += 1
@@ -203,6 +213,7 @@ def run_task(
         stats["cached_rejections" if verdict.cached else "spot_calls"] += 1
         timing["spot_and_count_s"] += time.perf_counter() - ts
         if not verdict.accepted:
+            remember_rejection(domain, raw_key, hard, verdict.reason)
             stats[f"rejected: {verdict.reason}"] += 1
             continue
         if unsolvable(f):

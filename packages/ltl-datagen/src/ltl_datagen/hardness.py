@@ -73,7 +73,7 @@ def two_piece_accepted(dfa: DFA, horizon: int, domain: Domain) -> bool:
 
 
 def pattern_key(formula: Formula) -> str:
-    """The formula with propositions renamed ``p0, p1, ...`` in order of first occurrence.
+    """The canonical formula with propositions renamed ``p0, p1, ...`` in order of first occurrence.
 
     Every reason to reject is invariant under renaming propositions (a bijection of valuations
     preserves automaton size, constant sequences and counts), so one verdict serves all renamings.
@@ -82,14 +82,38 @@ def pattern_key(formula: Formula) -> str:
     for n in formula.walk():
         if n.is_ap and n.name not in names:
             names[n.name] = Formula("ap", (), f"p{len(names)}")
-    return str(formula.replace_ap(names).canonicalize())
+    return str(formula.replace_ap(names).sort_operands())
 
 
 #: The rejection reason of a formula whose compilation passed a memory cap of the automaton module
 #: (the same words the Craft solvability search's cap is counted under).
 OVER_CAP = "automaton over memory cap"
-_REJECTED: dict[tuple[str, str, HardnessConfig], str] = {}
+_REJECTED: dict[tuple[str, str | bytes, HardnessConfig], str] = {}
 _CACHE_LIMIT = 500_000
+
+
+def cached_rejection(domain: Domain, pattern: str | bytes, config: HardnessConfig) -> str | None:
+    """Why a formula with this renaming-invariant ``pattern`` was rejected before, if it was.
+
+    ``pattern`` is a :func:`pattern_key` (canonical formula) or a
+    :meth:`~.trees.TreeBatch.pattern_keys` entry (raw sampled tree); the two kinds never collide.
+    """
+    return _REJECTED.get((domain.name, pattern, config))
+
+
+def remember_rejection(
+    domain: Domain, pattern: str | bytes, config: HardnessConfig, reason: str
+) -> None:
+    """Remember a rejection for every renaming of ``pattern`` (this process only).
+
+    A memory-cap rejection is never remembered: it depends on Spot's automaton for the exact
+    syntax, which may differ between renamings.
+    """
+    if not reason or reason == OVER_CAP:
+        return
+    if len(_REJECTED) >= _CACHE_LIMIT:
+        _REJECTED.clear()
+    _REJECTED[(domain.name, pattern, config)] = reason
 
 
 def judge(formula: Formula, domain: Domain, config: HardnessConfig) -> Verdict:
@@ -98,16 +122,12 @@ def judge(formula: Formula, domain: Domain, config: HardnessConfig) -> Verdict:
     Rejections are remembered per process by :func:`pattern_key`, so a renaming of a formula
     already rejected costs no automaton. Only speed depends on this cache, never the outcome.
     """
-    key = (domain.name, pattern_key(formula), config)
-    reason = _REJECTED.get(key)
+    key = pattern_key(formula)
+    reason = cached_rejection(domain, key, config)
     if reason is not None:
         return Verdict(formula, None, -1, float("nan"), reason, cached=True)
     verdict = _judge(formula, domain, config)
-    if not verdict.accepted and verdict.reason != OVER_CAP:  # a cap depends on Spot's automaton,
-        # which may differ between renamings: never let the cache decide it
-        if len(_REJECTED) >= _CACHE_LIMIT:
-            _REJECTED.clear()
-        _REJECTED[key] = verdict.reason
+    remember_rejection(domain, key, config, verdict.reason)
     return verdict
 
 

@@ -82,6 +82,28 @@ class TreeBatch:
             self.n_nodes[index],
         )
 
+    def pattern_keys(self, index: np.ndarray, n_props: int) -> list[bytes]:
+        """A key per tree ``index[j]``, equal for two trees iff one is a renaming of the other.
+
+        Propositions are renumbered in order of first occurrence (pre-order), so the key of
+        ``b U (a U X b)`` is that of ``a U (b U X a)``. Every rejection reason of the hardness
+        filter is invariant under renaming, which lets one rejected tree answer for all its
+        renamings before any formula object, canonical form or automaton is built.
+        """
+        arity = self.arity[index].astype(np.int64)
+        label = self.label[index].astype(np.int64)
+        width = arity.shape[1]
+        cols = np.arange(width)
+        live = cols[None, :] < self.n_nodes[index, None]
+        leaf = (arity == 0) & live
+        # first pre-order column of each proposition (width if absent), then its rank
+        hit = leaf[:, :, None] & (label[:, :, None] == np.arange(n_props))
+        first = np.where(hit, cols[None, :, None], width).min(axis=1)  # (trees, props)
+        rank = (first[:, None, :] < first[:, :, None]).sum(axis=2)
+        renamed = np.where(leaf, np.take_along_axis(rank, np.where(leaf, label, 0), axis=1), label)
+        codes = np.where(live, 1 + arity * 32 + renamed, 0).astype(np.uint8)
+        return np.ascontiguousarray(codes).view(np.dtype((np.void, width))).ravel().tolist()
+
     @staticmethod
     def empty(count: int, width: int) -> TreeBatch:
         """``count`` all-padding trees of ``width`` columns, to be filled in."""
