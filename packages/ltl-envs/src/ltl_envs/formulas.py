@@ -23,12 +23,22 @@ from ltl_datagen.errors import CorpusError as DatagenCorpusError
 from ltl_datagen.errors import UnsupportedFormulaError
 from ltl_datagen.formula import Formula
 
-from .errors import CorpusError, FormulaTransformError, SelectionError
+from .errors import ArgumentError, CorpusError, FormulaTransformError, SelectionError
 
 #: Bit position used to pad ``gather``: valuations are non-negative int64, so this bit is 0.
 _PAD_BIT = 62
 #: Alphabets up to this many propositions get tables expanded to the full alphabet.
 EXPAND_LIMIT = 8
+#: What the observation's formula arrays show: the formula as given, or progressed (see
+#: :class:`FormulaBank`).
+FORMULA_VIEWS = ("static", "progressed")
+#: Default ``max_nodes`` of the progressed view. Why a constant and not the largest tree over all
+#: splits (the static view's rule): progressed trees are known only after every formula's DFA is
+#: built and walked, seconds per split; a fixed width keeps train and test envs of one corpus
+#: on one observation space without that pass. Measured on the default Symbol corpus (300
+#: formulas per split): the largest progressed tree has 23-26 nodes in the size 1-10 splits, 56 in
+#: test-11-15 and 105 in test-16-20 (mean 11 / 17 / 27).
+PROGRESSED_MAX_NODES = 256
 
 
 def split_positions(corpus: Corpus, split: str) -> np.ndarray:
@@ -45,9 +55,17 @@ class FormulaBank:
 
     Each formula is first written in the networks' operators (:func:`run_form`); ``transform``
     then rewrites it into the one the environment runs (Craft: closer-until);
-    ``compile`` turns the (transformed) formula of a position into its DFA over ``alphabet``. DFAs
+    ``compile(row, formula)`` turns the (transformed) formula of corpus row ``row`` into its DFA
+    over ``alphabet``. DFAs
     are compiled lazily, the first time a formula is drawn (:meth:`ensure_compiled`), because a
     Craft corpus of thousands of formulas would otherwise spend minutes in Spot at construction.
+
+    ``view="progressed"`` (LTL2Action's task representation): the formula arrays an environment
+    shows follow its DFA state ``q``: they hold the formula progressed through the episode so far
+    (:func:`ltl_datagen.progression.state_formulas`, one tree per DFA state, equivalent to
+    progressing along the actual prefix because every prefix reaching ``q`` leaves the same
+    continuations). All of a split's DFAs and state trees are built at construction, so that a
+    step only indexes a table with ``state_base[f] + q``, as fast as it steps the DFA.
     """
 
     def __init__(
@@ -60,7 +78,13 @@ class FormulaBank:
         max_nodes: int | None,
         transform: Callable[[Formula], Formula] | None,
         compile: Callable[[int, Formula], DFA],
+        view: str = "static",
     ) -> None:
+        if view not in FORMULA_VIEWS:
+            raise ArgumentError(
+                f"formula_view must be one of {', '.join(FORMULA_VIEWS)}, got {view!r}"
+            )
+        self.view = view
         self.alphabet = tuple(alphabet)
         self.vocabulary = vocabulary
         self.split = split
@@ -81,7 +105,7 @@ class FormulaBank:
             if i in chosen:
                 self.formulas.append(f)
                 self.run_formulas.append(g)
-        needed = max(sizes)
+        needed = max(sizes) if view == "static" else PROGRESSED_MAX_NODES
         if max_nodes is None:
             max_nodes = needed
         split_needed = max(f.size for f in self.run_formulas)
@@ -119,6 +143,13 @@ class FormulaBank:
         self._dead = np.zeros(256, dtype=bool)
         self._acc_len = 0
         self.dfas: dict[int, DFA] = {}
+        # progressed view: one tree per (formula, DFA state), rows state_base[f] + q
+        self.state_kinds = np.zeros((0, self.max_nodes), dtype=np.int16)
+        self.state_children = np.full((0, self.max_nodes, 2), -1, dtype=np.int16)
+        self.state_mask = np.zeros((0, self.max_nodes), dtype=np.int8)
+        if view == "progressed":
+            self.ensure_compiled(np.arange(n))
+            self._build_state_trees()
 
     # ------------------------------------------------------------------ lookup
     def position_of(self, row_id: int) -> int:
@@ -147,7 +178,7 @@ class FormulaBank:
         """Compile (once) the DFAs of the given positions and append them to the flat tables."""
         todo = np.unique(positions[self.state_base[positions] < 0])
         for p in todo.tolist():
-            self._add(p, self._compile(p, self.run_formulas[p]))
+            self._add(p, self._compile(int(self.positions[p]), self.run_formulas[p]))
 
     def dfa(self, position: int) -> DFA:
         self.ensure_compiled(np.array([position]))
@@ -177,6 +208,36 @@ class FormulaBank:
         self.n_states[p] = s
         self._acc_len += s
         self.dfas[p] = dfa
+
+    def _build_state_trees(self) -> None:
+        from ltl_datagen.progression import state_formulas
+
+        total = self._acc_len
+        kinds = np.zeros((total, self.max_nodes), dtype=np.int16)
+        children = np.full((total, self.max_nodes, 2), -1, dtype=np.int16)
+        mask = np.zeros((total, self.max_nodes), dtype=np.int8)
+        for p in range(self.n):
+            base = int(self.state_base[p])
+            for q, g in enumerate(state_formulas(self.run_formulas[p], self.dfas[p])):
+                if g.size > self.max_nodes:
+                    raise SelectionError(
+                        f"formula id {int(self.ids[p])} of split {self.split!r} progresses to a "
+                        f"tree of {g.size} nodes in DFA state {q}, more than max_nodes="
+                        f"{self.max_nodes}; pass max_nodes>={g.size}"
+                    )
+                k, c = g.tree_arrays(self.vocabulary)
+                kinds[base + q, : len(k)] = k
+                children[base + q, : len(k)] = c
+                mask[base + q, : len(k)] = 1
+        self.state_kinds, self.state_children, self.state_mask = kinds, children, mask
+
+    def trees(self, f: np.ndarray, state: np.ndarray) -> tuple[np.ndarray, ...]:
+        """``(kinds, children, mask)`` each environment shows: its formula's tree, or in the
+        progressed view the tree of its DFA state."""
+        if self.view == "static":
+            return self.kinds[f], self.children[f], self.mask[f]
+        row = self.state_base[f] + state
+        return self.state_kinds[row], self.state_children[row], self.state_mask[row]
 
     # ------------------------------------------------------------------ stepping
     def local_valuations(self, f: np.ndarray, valuations: np.ndarray) -> np.ndarray:

@@ -45,14 +45,13 @@ class SymbolVectorEnv(FormulaVectorEnv):
     def _alphabet(self) -> tuple[str, ...]:
         return SYMBOL.propositions
 
-    def _compile(self, position: int, formula: Formula) -> DFA:
+    def _compile(self, row: int, formula: Formula) -> DFA:
         if self._dfa_columns is None:
             self._dfa_columns = [
                 self.corpus.column(c)
                 for c in ("dfa_props", "dfa_states", "dfa_table", "dfa_accepting")
             ]
-        props, states, table, accepting = (c[int(self.bank.positions[position])] for c in
-                                           self._dfa_columns)
+        props, states, table, accepting = (c[row] for c in self._dfa_columns)
         width = 1 << len(props)
         return DFA(
             tuple(props), np.asarray(table, dtype=np.int32).reshape(states, width),

@@ -111,6 +111,7 @@ class FormulaVectorEnv(VectorEnv):
         seed: int | None = None,
         render_mode: str | None = None,
         autoreset: bool = True,
+        formula_view: str = "static",
         max_episode_steps: int | None = None,  # passed by gymnasium.make_vec; the horizon rules
     ) -> None:
         num_envs = checks.integer("num_envs", num_envs, lo=1)
@@ -146,7 +147,9 @@ class FormulaVectorEnv(VectorEnv):
         self.bank = FormulaBank(
             self.corpus, split, alphabet=self._alphabet(), vocabulary=self.vocabulary,
             max_nodes=max_nodes, transform=self._transform, compile=self._compile,
+            view=formula_view,
         )
+        self.formula_view = formula_view
         self.max_nodes = self.bank.max_nodes
         self.num_formulas = self.bank.n
         self._max_elements: int | None = None
@@ -194,7 +197,7 @@ class FormulaVectorEnv(VectorEnv):
     def _transform(self, formula: Formula) -> Formula:
         return formula
 
-    def _compile(self, position: int, formula: Formula) -> DFA:
+    def _compile(self, row: int, formula: Formula) -> DFA:
         raise NotImplementedError
 
     def _domain_spaces(self) -> dict[str, gym.Space]:
@@ -286,6 +289,8 @@ class FormulaVectorEnv(VectorEnv):
         )
         self.q = new
         self.stay = out.stay
+        if self.bank.view == "progressed":
+            self._kinds, self._children, self._mask = self.bank.trees(f, new)
         done = out.terminated
         info: dict[str, Any] = {
             "dfa_state": new.copy(),
@@ -324,9 +329,10 @@ class FormulaVectorEnv(VectorEnv):
         self.t[idx] = 0
         self.stay[idx] = 0
         self._needs_reset[idx] = False
-        self._kinds[idx] = self.bank.kinds[pos]
-        self._children[idx] = self.bank.children[pos]
-        self._mask[idx] = self.bank.mask[pos]
+        kinds, children, mask = self.bank.trees(pos, np.zeros(idx.size, dtype=np.int64))
+        self._kinds[idx] = kinds
+        self._children[idx] = children
+        self._mask[idx] = mask
         self._reset_world(idx)
 
     def _draw_formulas(self, idx: np.ndarray) -> np.ndarray:

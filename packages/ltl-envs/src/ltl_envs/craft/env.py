@@ -113,7 +113,7 @@ class CraftVectorEnv(FormulaVectorEnv):
     def _transform(self, formula: Formula) -> Formula:
         return closer_until(formula)
 
-    def _compile(self, position: int, formula: Formula) -> DFA:
+    def _compile(self, row: int, formula: Formula) -> DFA:
         return compile_craft(formula)
 
     def _domain_spaces(self) -> dict[str, gym.Space]:
