@@ -15,7 +15,7 @@ from safetensors import safe_open
 from safetensors.torch import save_file
 
 from ltl_agent.checkpoint import load_checkpoint
-from ltl_agent.config import A2CConfig
+from ltl_agent.config import MODELS, A2CConfig
 from ltl_agent.errors import (
     CheckpointError,
     ConfigError,
@@ -62,7 +62,7 @@ def _outputs(agent, corpus, steps: int = 3):
     """Logits and values of ``agent`` along a fixed 3-step episode of 8 train envs."""
     from ltl_agent.envs import make_env
 
-    env = make_env(corpus, "train", 8, seed=0)
+    env = make_env(corpus, "train", 8, seed=0, model=agent.config.model)
     obs, _ = env.reset(seed=0)
     start, state, out = np.ones(8, dtype=bool), None, []
     rng = np.random.default_rng(0)
@@ -75,7 +75,7 @@ def _outputs(agent, corpus, steps: int = 3):
     return out
 
 
-@pytest.mark.parametrize("model", ["ours", "no-structure", "no-language", "no-time"])
+@pytest.mark.parametrize("model", MODELS)
 def test_every_model_trains_checkpoints_and_reloads(symbol_corpus, tmp_path, model, monkeypatch):
     import ltl_agent.train as train_module
 
@@ -123,6 +123,19 @@ def test_structured_model_learns_and_formula_blind_baseline_cannot(symbol_corpus
         check=True, capture_output=True, text=True,
     )
     assert json.loads(out.read_text())["results"][0]["success"] == s_ours
+
+
+@pytest.mark.slow
+def test_the_progression_agent_learns_what_the_formula_asks(symbol_corpus, tmp_path):
+    """LTL2Action's agent on G p / G !p: the progressed tree alone tells it which valuation to
+    hold, so it reaches >= 90% deterministic success where a formula-blind agent gets <= 50%."""
+    steps = 128 * 15 * 80
+    cfg = dict(num_envs=128, total_env_steps=steps, eval_interval=40, checkpoint_interval=40)
+    run = train(symbol_corpus, tmp_path / "progression", _config(model="progression", **cfg),
+                progress=False, log=lambda m: None)
+    corpus = read_corpus(symbol_corpus)
+    success = evaluate(load_checkpoint(run).agent(), corpus, ["test-in"])[0].success
+    assert success >= 0.9, success
 
 
 def test_missing_and_corrupt_checkpoints_are_clear_errors(symbol_corpus, tmp_path):

@@ -16,7 +16,7 @@ from click.testing import CliRunner
 from ltl_agent import evaluate as evaluate_module
 from ltl_agent.checkpoint import load_checkpoint, restore_optimizer, save_checkpoint
 from ltl_agent.cli import main
-from ltl_agent.config import A2CConfig, field_help
+from ltl_agent.config import MODELS, A2CConfig, field_help
 from ltl_agent.curriculum import Curriculum
 from ltl_agent.envs import make_env
 from ltl_agent.errors import MetricsError
@@ -328,11 +328,11 @@ def test_read_metrics_drops_a_cut_last_row_and_refuses_a_damaged_one(tmp_path):
 # ---------------------------------------------------------------------------- checkpoints
 
 
-@pytest.mark.parametrize("model", ["ours", "no-structure", "no-language", "no-time"])
+@pytest.mark.parametrize("model", MODELS)
 def test_a_reloaded_agent_gives_the_same_outputs_and_optimiser_state(symbol_corpus, tmp_path,
                                                                      model):
     corpus = read_corpus(symbol_corpus)
-    env = make_env(corpus, "train", 6, seed=0)
+    env = make_env(corpus, "train", 6, seed=0, model=model)
     torch.manual_seed(1)
     agent = build_agent(EnvSpec.from_env(env), A2CConfig(model=model, hidden=16, num_envs=6))
     optimizer = torch.optim.RMSprop(agent.parameters(), lr=0.01, alpha=0.9, eps=1e-4)
@@ -626,3 +626,38 @@ def test_truncated_garbage_and_bad_metadata_checkpoints_are_clear_errors(symbol_
             load_checkpoint(tmp_path)
     save_file(tensors, str(path), metadata={**meta, "counters": json.dumps({"update": 4})})
     assert load_checkpoint(tmp_path).counters == {"update": 4}
+
+
+# ---------------------------------------------------------------------------- progression agent
+
+
+def test_the_progression_agent_encodes_each_env_alone_and_reads_the_progressed_tree(
+    symbol_corpus,
+):
+    """Batching many trees into one graph changes nothing: each env's outputs equal those of a
+    batch of one; and the tree the agent reads follows the episode (G a -> false after !a)."""
+    corpus = read_corpus(symbol_corpus)
+    env = make_env(corpus, "train", 10, seed=0, model="progression", selection="sequential")
+    torch.manual_seed(0)
+    agent = build_agent(EnvSpec.from_env(env), A2CConfig(model="progression", num_envs=10))
+    obs, _ = env.reset(seed=0)
+    start = np.ones(10, dtype=bool)
+    rng = np.random.default_rng(0)
+    with torch.no_grad():
+        for _ in range(3):
+            logits, value, state = agent(obs, None, start)
+            assert state is None
+            for i in range(10):
+                one = {k: v[i : i + 1] for k, v in obs.items()}
+                li, vi, _ = agent(one, None, start[i : i + 1])
+                torch.testing.assert_close(li[0], logits[i], rtol=1e-5, atol=1e-6)
+                torch.testing.assert_close(vi[0], value[i], rtol=1e-5, atol=1e-6)
+            before = obs["formula_kinds"].copy()
+            obs, _, done, _, info = env.step(rng.integers(0, 2, (10, 5)).astype(np.int8))
+            start = done
+    assert not np.array_equal(before, info["final_obs"]["formula_kinds"])
+    false = env.vocabulary["false"]
+    shown = info["final_obs"]
+    assert info["violation"].any()
+    assert (shown["formula_kinds"][info["violation"], 0] == false).all()
+    assert (shown["formula_mask"][info["violation"]].sum(1) == 1).all()

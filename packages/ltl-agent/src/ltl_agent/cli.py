@@ -91,7 +91,8 @@ def main() -> None:
 @main.command()
 @click.argument("corpus", type=click.Path(dir_okay=False), required=False)
 @click.option("--model", type=click.Choice(MODELS), default="ours", show_default=True,
-              help="ours | no-structure | no-language (paper: no structure, no language) | no-time")
+              help="ours | no-structure | no-language (paper: no structure, no language) | no-time"
+                   " | progression (LTL2Action)")
 @click.option("--out", type=click.Path(file_okay=False), help="Run directory to create.")
 @click.option("--resume", "resume", type=click.Path(file_okay=False),
               help="Continue the run in this directory exactly where its checkpoint left off.")

@@ -18,8 +18,9 @@ from ltl_datagen.files import atomic_write_text
 
 from .errors import ConfigError
 
-#: The four agents of the paper's results table; the CLI's ``--model`` choices.
-MODELS: tuple[str, ...] = ("ours", "no-structure", "no-language", "no-time")
+#: The four agents of the paper's results table, then LTL2Action's progression agent; the CLI's
+#: ``--model`` choices.
+MODELS: tuple[str, ...] = ("ours", "no-structure", "no-language", "no-time", "progression")
 _TYPES = {"int": int, "float": float, "bool": bool, "str": str, "dict": dict}
 _TYPE_NAMES = {int: "an integer", float: "a finite number", bool: "true or false", str: "a string",
                dict: "a JSON object"}
@@ -32,7 +33,8 @@ class A2CConfig:
     # -- what to train
     model: str = "ours"
     """ours | no-structure (formula tokens -> 32-d RNN embedding) | no-language (formula-blind
-    recurrent A2C; the paper's "no structure, no language") | no-time (feed-forward tree)."""
+    recurrent A2C; the paper's "no structure, no language") | no-time (feed-forward tree) |
+    progression (LTL2Action: an R-GCN over the progressed formula, feed-forward actor-critic)."""
     seed: int = 1
     """Seeds torch, numpy and every environment reset."""
     # -- network (paper: hidden 64; 1 GRU layer Symbol, 2 Craft; 32-d messages as the code)
@@ -45,6 +47,11 @@ class A2CConfig:
     """Formula embedding size of the no-structure baseline (paper: 32)."""
     craft_features: int = 64
     """Output size of the co-trained Craft CNN shared by all nodes."""
+    gnn_layers: int = 8
+    """progression: message-passing rounds of the R-GCN, one set of weights shared by all rounds
+    (LTL2Action's RGCN_8x32_ROOT_SHARED: 8 rounds, 32 features, the root's features read out)."""
+    gnn_hidden: int = 32
+    """progression: R-GCN node features (LTL2Action: 32)."""
     tree_batching: str = "fused"
     """fused: per step one product per kind for everything known before the step (observation,
     down message, previous state), then per level only the child-message products per kind and
@@ -101,7 +108,8 @@ class A2CConfig:
         if self.model not in MODELS:
             raise ConfigError(f"unknown model {self.model!r}; choose one of {', '.join(MODELS)}")
         for name in (
-            "hidden", "message", "embedding", "craft_features", "num_envs", "rollout_steps",
+            "hidden", "message", "embedding", "craft_features", "gnn_layers", "gnn_hidden",
+            "num_envs", "rollout_steps",
             "total_env_steps", "lr", "rmsprop_eps", "curriculum_step", "curriculum_window",
             "curriculum_patience", "log_interval", "checkpoint_interval", "max_grad_norm",
         ):

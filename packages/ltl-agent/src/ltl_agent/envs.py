@@ -28,8 +28,17 @@ def check_corpus(corpus: Corpus, domain: str | None = None) -> None:
         )
 
 
-def make_env(corpus: Corpus, split: str, num_envs: int, **kwargs: Any):
-    """The native batched env (Symbol or Craft, read from the corpus) for ``split``."""
+def formula_view(model: str) -> str:
+    """What the env's formula arrays show a model: the progression agent reads the formula
+    progressed through the episode (LTL2Action), every other model the formula as given."""
+    return "progressed" if model == "progression" else "static"
+
+
+def make_env(
+    corpus: Corpus, split: str, num_envs: int, *, model: str = "ours", **kwargs: Any
+):
+    """The native batched env (Symbol or Craft, read from the corpus) for ``split``, showing the
+    formula as ``model`` reads it (:func:`formula_view`)."""
     import ltl_envs
 
     domain = corpus_domain(corpus)
@@ -39,4 +48,4 @@ def make_env(corpus: Corpus, split: str, num_envs: int, **kwargs: Any):
         cls = ltl_envs.CraftVectorEnv
     else:
         raise DomainMismatchError(f"corpus {corpus.path}: unknown domain {domain!r}")
-    return cls(corpus, split, num_envs, **kwargs)
+    return cls(corpus, split, num_envs, formula_view=formula_view(model), **kwargs)

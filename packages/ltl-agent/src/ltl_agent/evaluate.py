@@ -60,12 +60,13 @@ def evaluate_split(
     max_formulas: int = 0,
 ) -> SplitResult:
     """Run one deterministic episode on each formula of ``split`` (the first ``max_formulas``)."""
-    probe = make_env(corpus, split, 1, seed=seed, selection="sequential")
+    model = agent.config.model
+    probe = make_env(corpus, split, 1, model=model, seed=seed, selection="sequential")
     agent.spec.check_compatible(EnvSpec.from_env(probe))
     n_formulas = probe.num_formulas
     target = n_formulas if not max_formulas else min(n_formulas, max_formulas)
     n = max(1, min(num_envs, target))
-    env = make_env(corpus, split, n, seed=seed, selection="sequential")
+    env = make_env(corpus, split, n, model=model, seed=seed, selection="sequential")
     ids = np.asarray(corpus.column("id"))[corpus.split_indices(split)]
     obs, _ = env.reset(seed=seed)
     was_training = agent.training

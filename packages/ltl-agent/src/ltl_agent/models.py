@@ -7,7 +7,11 @@
 * ``no-language`` -- the paper's "no structure, no language": a recurrent A2C agent that never sees
   the formula;
 * ``no-structure`` -- the formula's pre-order tokens (one-hot) through a GRU into a 32-d embedding
-  that is given, with the observation, to a recurrent A2C agent at every step.
+  that is given, with the observation, to a recurrent A2C agent at every step;
+* ``progression`` -- LTL2Action's agent (Vaezipoor et al., ICML 2021), not one of the paper's: the
+  environment shows the formula progressed through the episode (``formula_view="progressed"``),
+  an R-GCN encodes it afresh at every step, and a feed-forward actor-critic acts on that and the
+  observation; progression carries the memory, so nothing is recurrent.
 
 All share the observation encoder (raw last valuation in Symbol, as the authors' code; a small
 co-trained CNN over the local grid plus the flat Craft features), the heads (Bernoulli per
@@ -296,6 +300,81 @@ class FlatAgent(Agent):
         return inp, (h, emb)
 
 
+class ProgressionAgent(Agent):
+    """LTL2Action's R-GCN over the progressed formula's tree (``RGCN_8x32_ROOT_SHARED``).
+
+    As in LTL2Action's ``RGCNRootShared``: node features ``h0 = W_in onehot(kind)``; then
+    ``gnn_layers`` rounds of one shared relational graph convolution,
+    ``h <- tanh(W_self [h, h0] + b + sum over children c of W_rel(c) [h_c, h0_c])``, with edges
+    from each operand to its operator and one relation per (operator, operand position) (``F``,
+    ``G``, ``X``, ``!`` one each; ``&``, ``|``, ``U`` two each); the root's features, through a
+    linear map to ``embedding`` features, are the formula's embedding. Joined with the
+    observation features, two ``tanh`` layers of ``hidden`` units feed the shared actor and critic
+    heads (LTL2Action: separate 64-64 ``tanh`` MLPs per head).
+    """
+
+    def __init__(self, spec: EnvSpec, config: A2CConfig) -> None:
+        super().__init__(spec, config)
+        d = config.gnn_hidden
+        size = max(spec.vocabulary.values()) + 1
+        for name in ("true", "false"):  # progressed formulas end in these
+            if name in spec.vocabulary:
+                self._supported[spec.vocabulary[name]] = True
+        self.rel_of = np.full((size, 2), -1, dtype=np.int64)
+        n_rel = 0
+        for name, arity in OPERATOR_ARITY.items():
+            if name in spec.vocabulary:
+                for pos in range(arity):
+                    self.rel_of[spec.vocabulary[name], pos] = n_rel
+                    n_rel += 1
+        self.n_rel = n_rel
+        self.linear_in = nn.Embedding(size, d)
+        self.conv_rel = nn.Linear(2 * d, n_rel * d, bias=False)
+        self.conv_self = nn.Linear(2 * d, d)
+        self.g_embed = nn.Linear(d, config.embedding)
+        self.body = nn.Sequential(
+            nn.Linear(self.encoder.size + config.embedding, config.hidden), nn.Tanh(),
+            nn.Linear(config.hidden, config.hidden), nn.Tanh(),
+        )
+
+    def graph(self, kinds: np.ndarray, children: np.ndarray, mask: np.ndarray):
+        """The batch's trees as one graph over their live nodes: (kinds, operand, operator,
+        relation, root) index tensors."""
+        live_mask = np.asarray(mask) != 0
+        width = max(1, int(live_mask.sum(1).max()))
+        live_mask = live_mask[:, :width]
+        flat = live_mask.reshape(-1)
+        live = np.flatnonzero(flat)
+        ids = np.cumsum(flat) - 1
+        env = live // width
+        k = np.asarray(kinds)[:, :width].reshape(-1)[live].astype(np.int64)
+        ch = np.asarray(children)[:, :width].reshape(-1, 2)[live].astype(np.int64)
+        src, dst, rel = [], [], []
+        for pos in (0, 1):
+            has = ch[:, pos] >= 0
+            src.append(ids[env[has] * width + ch[has, pos]])
+            dst.append(np.flatnonzero(has))
+            rel.append(self.rel_of[k[has], pos])
+        root = ids[np.arange(live_mask.shape[0]) * width]
+        t = [torch.as_tensor(np.concatenate(x)) for x in (src, dst, rel)]
+        return torch.as_tensor(k), *t, torch.as_tensor(root)
+
+    def core(self, obs, feats, state, start):
+        kinds, children, mask = (obs[key] for key in FORMULA_KEYS)
+        if start.any():
+            self.check_formulas(kinds[start], mask[start])
+        k, src, dst, rel, root = self.graph(kinds, children, mask)
+        h0 = self.linear_in(k)
+        h = h0
+        for _ in range(self.config.gnn_layers):
+            x = torch.cat([h, h0], 1)
+            per_rel = self.conv_rel(x).view(-1, self.n_rel, h.shape[1])
+            msg = torch.zeros_like(h).index_add_(0, dst, per_rel[src, rel])
+            h = torch.tanh(self.conv_self(x) + msg)
+        emb = self.g_embed(h[root])
+        return self.body(torch.cat([feats, emb], 1)), None
+
+
 def build_agent(spec: EnvSpec, config: A2CConfig) -> Agent:
     """The agent named by ``config.model`` for environments described by ``spec``."""
     config = config.resolved(spec.domain)
@@ -305,4 +384,6 @@ def build_agent(spec: EnvSpec, config: A2CConfig) -> Agent:
         return TreeAgent(spec, config, recurrent=False)
     if config.model in ("no-structure", "no-language"):
         return FlatAgent(spec, config, language=config.model == "no-structure")
+    if config.model == "progression":
+        return ProgressionAgent(spec, config)
     raise UnsupportedOperatorError(f"unknown model {config.model!r}")

@@ -144,7 +144,8 @@ def train(
     config.configure_torch()
     corpus = read_corpus(corpus_path)
     check_corpus(corpus, ckpt.spec.domain if ckpt is not None else None)
-    env = make_env(corpus, "train", config.num_envs, seed=config.seed, selection=config.selection)
+    env = make_env(corpus, "train", config.num_envs, model=config.model, seed=config.seed,
+                   selection=config.selection)
     spec = EnvSpec.from_env(env)
     config = config.resolved(spec.domain)
     config.extra.setdefault("corpus", str(Path(corpus_path).resolve()))
