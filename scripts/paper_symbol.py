@@ -61,10 +61,13 @@ RUNS = [
     Run("ours-s3", "symbol", "ours", 3, STEPS),
     Run("no-structure-s1", "symbol", "no-structure", 1, STEPS),
     Run("no-time-s1", "symbol", "no-time", 1, STEPS),
+    Run("progression-s1", "symbol", "progression", 1, STEPS),
     Run("ours-paper-s1", "symbol-paper", "ours", 1, STEPS),
     Run("no-language-s2", "symbol", "no-language", 2, STEPS),
     Run("no-structure-s2", "symbol", "no-structure", 2, STEPS),
     Run("no-time-s2", "symbol", "no-time", 2, STEPS),
+    Run("progression-s2", "symbol", "progression", 2, STEPS),
+    Run("progression-s3", "symbol", "progression", 3, STEPS),
 ]
 
 
