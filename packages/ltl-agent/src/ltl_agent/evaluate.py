@@ -60,7 +60,8 @@ def evaluate_split(
     max_formulas: int = 0,
 ) -> SplitResult:
     """Run one deterministic episode on each formula of ``split`` (the first ``max_formulas``)."""
-    model = agent.config.model
+    # an agent from elsewhere (scripts/sb3_baseline.py wraps SB3) has no config: the static view
+    model = getattr(getattr(agent, "config", None), "model", "ours")
     probe = make_env(corpus, split, 1, model=model, seed=seed, selection="sequential")
     agent.spec.check_compatible(EnvSpec.from_env(probe))
     n_formulas = probe.num_formulas
