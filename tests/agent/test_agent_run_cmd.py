@@ -123,3 +123,36 @@ def test_missing_run_is_a_one_line_error_and_a_bad_horizon_a_usage_error(symbol_
     assert r.output.count("\n") == 1
     r = _invoke(symbol_run, "F a", "--horizon", "0")
     assert r.exit_code == 2 and "--horizon" in r.output and "Traceback" not in r.output
+
+
+def test_a_progression_run_prints_what_remains_after_each_step(symbol_corpus, tmp_path):
+    """The remaining formula printed after each step is the progression of the typed formula
+    along the printed valuations (checked by exact counting against the formula's DFA)."""
+    from ltl_datagen.counting import count_table
+    from ltl_datagen.progression import progress, simplify
+
+    config = A2CConfig(model="progression", num_envs=16, total_env_steps=16 * 15,
+                       eval_interval=0, log_interval=1, threads=1)
+    run = train(symbol_corpus, tmp_path / "progression", config, progress=False,
+                log=lambda m: None)
+    text = "G(a -> X b) & F c"
+    result = _invoke(run, text, "--seed", "0")
+    assert result.exit_code == 0, result.output
+    lines = result.output.splitlines()
+    rows = [re.match(r"^\s*(\d+)\s+(\d+)\s+([+-]\d+\.\d+)\s+\{(.*)\}  remaining: (.+)$", x)
+            for x in lines]
+    rows = [m for m in rows if m]
+    assert rows and len(rows) == sum(1 for x in lines if re.match(r"^\s+\d+\s+\d+\s", x))
+    f = parse(text).to_core()
+    props = domain_propositions(f, SYMBOL)
+    horizon = 15
+    expected = simplify(f)
+    for m in rows:
+        t = int(m.group(1))
+        expected = progress(expected, frozenset(_sets(m.group(4))))
+        shown = parse(m.group(5))
+        if t < horizon and shown.op not in ("true", "false"):
+            left = horizon - t
+            mine = count_table(compile_formula(expected, props), left, len(props))[left][0]
+            theirs = count_table(compile_formula(shown, props), left, len(props))[left][0]
+            assert mine == theirs, (t, expected, shown)

@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from ltl_datagen.corpus import FormulaRecord, read_corpus, write_formula_list
+from ltl_datagen.corpus import FormulaRecord, read_corpus, tree_from_arrays, write_formula_list
 from ltl_datagen.domains import DOMAINS, Domain, get_domain
 from ltl_datagen.formula import Formula, parse
 
@@ -46,6 +46,9 @@ class Step:
     robot: tuple[int, int] | None = None
     """Craft: the robot's (row, column) after the step."""
     holding: tuple[str, ...] = ()
+    remaining: str | None = None
+    """progression models: the formula progressed through this step (what the network reads
+    next); ``true`` once the formula is satisfied for good, ``false`` after a violation."""
 
 
 @dataclass(frozen=True)
@@ -148,6 +151,8 @@ def _episode(
             held = [W.OBJECTS[W.FIXED + k] for k in np.flatnonzero(env.status[0] == 1)]
             where = {"action": W.ACTIONS[int(action[0])], "holding": tuple(held),
                      "robot": tuple(int(x) for x in divmod(int(env.pos[0]), W.SIZE))}
+        if env.formula_view == "progressed":
+            where["remaining"] = str(_shown_tree(obs, env.vocabulary))
         steps.append(Step(t, tuple(alphabet[j] for j in shown if v >> j & 1),
                           int(info["dfa_state"][0]), float(reward[0]), **where))
         start = np.zeros(1, dtype=bool)
@@ -157,6 +162,15 @@ def _episode(
         domain.name, record.formula, served, env.horizon, record.accept_ratio, tuple(steps),
         bool(info["success"][0]), bool(info["violation"][0]), start_map, shortest,
     )
+
+
+def _shown_tree(obs: dict[str, np.ndarray], vocabulary: dict[str, int]) -> Formula:
+    """The formula environment 0's observation arrays hold."""
+    names = {v: k for k, v in vocabulary.items()}
+    n = int(np.asarray(obs["formula_mask"][0]).sum())
+    children = np.asarray(obs["formula_children"][0, :n])
+    kinds = [names[int(k)] for k in obs["formula_kinds"][0, :n]]
+    return tree_from_arrays(kinds, children[:, 0], children[:, 1])
 
 
 def report(ex: Execution) -> list[str]:
@@ -182,8 +196,9 @@ def report(ex: Execution) -> list[str]:
         if craft:
             robot = f"({s.robot[0]},{s.robot[1]})" if s.robot else "-"
             where = f"{s.action or '-':<6} {robot:<6} {','.join(s.holding) or '-':<14} "
+        remaining = f"  remaining: {s.remaining}" if s.remaining is not None else ""
         lines.append(f"{s.index:>4}  {where}{s.dfa_state:>3}  {s.reward:>+6.2f}  "
-                     f"{{{', '.join(s.valuation)}}}")
+                     f"{{{', '.join(s.valuation)}}}{remaining}")
     if ex.accepted:
         verdict = "yes"
     elif ex.violation:
