@@ -229,3 +229,36 @@ def test_craft_agent_uses_a_cnn_and_two_gru_layers(craft_corpus, tmp_path):
         logits, _, _ = agent(obs, None, start)
         blank, _, _ = agent({**obs, "grid": np.zeros_like(obs["grid"])}, None, start)
     assert not torch.allclose(logits, blank)
+
+
+def test_a_training_mix_adds_train_formulas_and_keeps_the_test_splits(symbol_corpus, craft_corpus,
+                                                                      tmp_path):
+    """train_mix: the extra corpus's train formulas join training; one that is in a held-out
+    test split (by skeleton) or already in train is dropped, and evaluation is unchanged."""
+    from ltl_datagen import SYMBOL
+    from ltl_datagen.corpus import with_extra_training, write_formula_list
+
+    extra = tmp_path / "extra.parquet"
+    write_formula_list(extra, {"train": ["F a", "G a", "G(b & !c)", "X X d"]}, SYMBOL, horizon=15)
+    main = read_corpus(symbol_corpus)
+    mixed, counts = with_extra_training(main, read_corpus(extra))
+    # "G a" is in train; "G(b & !c)" has the skeleton of test-1-10's "G(a & !b)"
+    assert counts == {"added": 2, "dropped_in_train": 1, "dropped_held_out": 1}
+    train_rows = mixed.split_indices("train")
+    assert len(train_rows) == len(main.split_indices("train")) + 2
+    assert len(set(mixed.column("id"))) == len(mixed)
+    for split in ("test-in", "test-1-10"):
+        assert [mixed.record(i).formula for i in mixed.split_indices(split)] == [
+            main.record(i).formula for i in main.split_indices(split)]
+    lines = []
+    run = train(symbol_corpus, tmp_path / "mix", _config(train_mix=str(extra)), progress=False,
+                log=lines.append)
+    assert any("2 formulas added to train" in line for line in lines)
+    assert load_checkpoint(run).config.train_mix == str(extra)
+    from ltl_datagen.errors import CorpusError
+
+    with pytest.raises(CorpusError, match="does not exist"):
+        train(symbol_corpus, tmp_path / "mix2", _config(train_mix=str(tmp_path / "nope.parquet")),
+              progress=False, log=lambda m: None)
+    with pytest.raises(CorpusError, match=r"training mix .* a craft corpus"):
+        with_extra_training(main, read_corpus(craft_corpus))

@@ -99,6 +99,11 @@ class A2CConfig:
     slower (the tree runs many small ops), from 1,024 envs on up to 1.4x faster. Use 1 per run
     when several runs share the cores: oversubscribed, they slow down several-fold."""
     selection: str = "uniform"
+    train_mix: str = ""
+    """A second corpus whose train split joins the training formulas (e.g. formulas the hardness
+    filter rejects: ``ltl-datagen make --allow-constant --max-accept-ratio 1``); test splits stay
+    the main corpus's, mix formulas found in them (by formula or skeleton) are dropped; a relative
+    path is read from the working directory, also on --resume. Empty: none."""
     extra: dict[str, Any] = field(default_factory=dict)
     """Free-form notes saved with the run (e.g. the corpus path)."""
 

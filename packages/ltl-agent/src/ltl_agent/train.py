@@ -25,7 +25,7 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from ltl_datagen.corpus import read_corpus
+from ltl_datagen.corpus import read_corpus, with_extra_training
 
 from .checkpoint import load_checkpoint, restore_optimizer, save_checkpoint
 from .config import A2CConfig
@@ -144,6 +144,11 @@ def train(
     config.configure_torch()
     corpus = read_corpus(corpus_path)
     check_corpus(corpus, ckpt.spec.domain if ckpt is not None else None)
+    if config.train_mix:
+        corpus, counts = with_extra_training(corpus, read_corpus(config.train_mix))
+        log(f"training mix {config.train_mix}: {counts['added']} formulas added to train "
+            f"({counts['dropped_in_train']} already there, {counts['dropped_held_out']} in a "
+            "held-out test split)")
     env = make_env(corpus, "train", config.num_envs, model=config.model, seed=config.seed,
                    selection=config.selection)
     spec = EnvSpec.from_env(env)

@@ -498,3 +498,56 @@ def write_formula_list(
         for text in formulas:
             records.append(make_record(text, split, domain, horizon, len(records)))
     write_corpus(path, records, domain, horizon, params={"source": "formula list"}, stats={})
+
+
+#: Splits whose formulas a training mix may never contain (by formula or operator skeleton).
+_HELD_OUT = ("test-1-10", "test-11-15", "test-16-20")
+
+
+def with_extra_training(main: Corpus, extra: Corpus) -> tuple[Corpus, dict[str, int]]:
+    """``main`` with the train split of ``extra`` added to its train split, in memory.
+
+    What it is for: training on formulas the hardness filter rejects (formulas a constant sequence
+    satisfies, high acceptance ratios) while every test split stays ``main``'s. An extra formula
+    is dropped if it is already in ``main``'s train split, or if its formula or its operator
+    skeleton is in one of ``main``'s out-of-distribution test splits (the disjointness the
+    generator guarantees). Extra rows get ids after ``main``'s and keep their diversity pairs only
+    as numbers past ``main``'s. Returns the corpus and counts (``added``, ``dropped_in_train``,
+    ``dropped_held_out``). Raises :class:`CorpusError` if the domains or horizons differ.
+    """
+    if extra.domain.name != main.domain.name or extra.horizon != main.horizon:
+        raise CorpusError(
+            f"training mix {extra.path}: a {extra.domain.name} corpus at horizon {extra.horizon}, "
+            f"but {main.path} is {main.domain.name} at horizon {main.horizon}"
+        )
+    held_formulas, held_skeletons = set(), set()
+    splits = np.asarray(main.column("split"), dtype=object)
+    formulas = np.asarray(main.column("formula"), dtype=object)
+    skeletons = np.asarray(main.column("skeleton"), dtype=object)
+    held = np.isin(splits, _HELD_OUT)
+    held_formulas.update(formulas[held].tolist())
+    held_skeletons.update(skeletons[held].tolist())
+    in_train = set(formulas[splits == "train"].tolist())
+    rows = extra.table.take(extra.split_indices("train"))
+    keep, counts = [], {"added": 0, "dropped_in_train": 0, "dropped_held_out": 0}
+    for i, (f, sk) in enumerate(zip(rows.column("formula").to_pylist(),
+                                    rows.column("skeleton").to_pylist(), strict=True)):
+        if f in in_train:
+            counts["dropped_in_train"] += 1
+        elif f in held_formulas or sk in held_skeletons:
+            counts["dropped_held_out"] += 1
+        else:
+            keep.append(i)
+            in_train.add(f)
+    rows = rows.take(keep)
+    counts["added"] = rows.num_rows
+    offset = int(np.max(np.asarray(main.table.column("id")), initial=-1)) + 1
+    pair_offset = int(np.max(np.asarray(main.table.column("pair_id")), initial=-1)) + 1
+    ids = pa.array(np.asarray(rows.column("id")) + offset, pa.int64())
+    pairs = np.asarray(rows.column("pair_id"))
+    pairs = pa.array(np.where(pairs >= 0, pairs + pair_offset, -1), pa.int64())
+    rows = rows.set_column(rows.schema.get_field_index("id"), "id", ids)
+    rows = rows.set_column(rows.schema.get_field_index("pair_id"), "pair_id", pairs)
+    table = pa.concat_tables([main.table, rows.cast(main.table.schema)])
+    meta = {**main.meta, "training_mix": {"path": str(extra.path), **counts}}
+    return Corpus(table, meta, main.path), counts
