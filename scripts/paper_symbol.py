@@ -40,6 +40,11 @@ CORPUS_ARGS: dict[str, list[str]] = {
     "symbol": ["--domain", "symbol", "--n", "10000", "--n-test", "1000", "--seed", "0"],
     "symbol-paper": ["--domain", "symbol", "--n", "10000", "--n-test", "1000", "--seed", "0",
                      "--max-accept-ratio", "0.85", "--blind-cap", "none"],
+    # formulas the hardness filter rejects (a constant sequence satisfies them, any ratio), to mix
+    # into training (issue 10, item 6): the agent has never seen a formula where holding still
+    # is right, and fails G !d, F a & G !d, ... for it
+    "symbol-easy": ["--domain", "symbol", "--n", "2500", "--n-test", "1", "--seed", "1",
+                    "--allow-constant", "--max-accept-ratio", "1", "--blind-cap", "none"],
 }
 
 
@@ -50,6 +55,8 @@ class Run:
     model: str
     seed: int
     env_steps: int
+    mix: str = ""
+    """A corpus whose train split joins training (A2CConfig.train_mix), or none."""
 
 
 STEPS = 30_000_000
@@ -62,6 +69,8 @@ RUNS = [
     Run("no-structure-s1", "symbol", "no-structure", 1, STEPS),
     Run("no-time-s1", "symbol", "no-time", 1, STEPS),
     Run("progression-s1", "symbol", "progression", 1, STEPS),
+    Run("ours-mix-s1", "symbol", "ours", 1, STEPS, mix="symbol-easy"),
+    Run("ours-mix-s2", "symbol", "ours", 2, STEPS, mix="symbol-easy"),
     Run("ours-paper-s1", "symbol-paper", "ours", 1, STEPS),
     Run("no-language-s2", "symbol", "no-language", 2, STEPS),
     Run("no-structure-s2", "symbol", "no-structure", 2, STEPS),
@@ -114,7 +123,8 @@ def train_command(run: Run) -> list[str]:
                 "--total-env-steps", str(run.env_steps)]
     return ["ltl-agent", "train", corpus, "--out", str(out), "--model", run.model,
             "--seed", str(run.seed), "--total-env-steps", str(run.env_steps), "--no-progress",
-            "--set", "threads=1"]
+            "--set", "threads=1",
+            *(["--set", f"train_mix={corpus_path(run.mix).relative_to(ROOT)}"] if run.mix else [])]
 
 
 def needs_eval(run: Run, results: str) -> bool:
@@ -140,7 +150,7 @@ def main() -> None:
     if unknown:
         sys.exit(f"unknown run(s) {sorted(unknown)}; known: {', '.join(r.name for r in RUNS)}")
     deadline = None if args.hours is None else time.time() + args.hours * 3600
-    for name in dict.fromkeys(r.corpus for r in runs):
+    for name in dict.fromkeys([*(r.corpus for r in runs), *(r.mix for r in runs if r.mix)]):
         make_corpus(name, -1, args.dry_run)
     LOGS.mkdir(exist_ok=True)
     RESULTS.mkdir(parents=True, exist_ok=True)

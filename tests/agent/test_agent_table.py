@@ -106,3 +106,14 @@ def test_a_run_without_eval_json_or_with_a_corrupt_one_is_a_one_line_error(base_
     result = CliRunner().invoke(main, ["table", str(run)])
     assert result.exit_code == 1 and "is not valid JSON" in result.output
     assert "Traceback" not in result.output
+
+
+def test_a_run_with_a_training_mix_gets_its_own_row(base_run, tmp_path):
+    plain = _variant(base_run, tmp_path, "o1", "ours", 1, {"test-in": 0.5, "test-1-10": 0.25})
+    mixed = _variant(base_run, tmp_path, "m1", "ours", 1, {"test-in": 0.75, "test-1-10": 0.5})
+    config = json.loads((mixed / "config.json").read_text())
+    (mixed / "config.json").write_text(json.dumps({**config, "train_mix": "c/easy.parquet"}))
+    result = CliRunner().invoke(main, ["table", str(plain), str(mixed)])
+    assert result.exit_code == 0, result.output
+    rows = [line for line in result.output.splitlines() if line.startswith("| ours |")]
+    assert len(rows) == 2 and "+ easy.parquet" in rows[1] and "0.750" in rows[1]

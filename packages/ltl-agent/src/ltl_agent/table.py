@@ -100,9 +100,11 @@ def model_and_corpus(
     other tools, such as scripts/sb3_baseline.py, name their model only there)."""
     results = results or {}
     model = str(config["model"] if "model" in config else results["model"])
-    corpus = (config.get("extra", {}).get("corpus") or config.get("corpus")
-              or results.get("corpus", "?"))
-    return model, Path(str(corpus)).name
+    corpus = Path(str(config.get("extra", {}).get("corpus") or config.get("corpus")
+                      or results.get("corpus", "?"))).name
+    if config.get("train_mix"):  # trained on more formulas: its own row
+        corpus = f"{corpus} + {Path(str(config['train_mix'])).name}"
+    return model, corpus
 
 
 def read_config(path: Path) -> dict[str, Any]:
