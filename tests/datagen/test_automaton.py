@@ -182,3 +182,22 @@ def test_an_unsatisfiable_formula_is_the_one_rejecting_state(text):
     import spot
 
     assert _spot_to_dfa(spot.formula("a & !a"), ("a",))[0].shape == (1, 2)
+
+
+def test_python_and_numpy_strategies_build_the_same_dfas(random_formulas, monkeypatch):
+    """Subset construction and minimisation run in Python for small tables and in numpy for
+    large ones; forcing either on the same formulas gives identical canonical DFAs."""
+    import spot
+
+    from ltl_datagen import automaton
+    from ltl_datagen.domains import CRAFT
+
+    formulas = random_formulas(120, (3, 16), 21) + random_formulas(40, (8, 18), 22, CRAFT)
+    texts = [(str(f.canonicalize()), tuple(sorted(f.propositions()))) for f in formulas]
+    built = {}
+    for limit in (0, 10**9):
+        monkeypatch.setattr(automaton, "PYTHON_LIMIT", limit)
+        built[limit] = [automaton._spot_to_dfa(spot.formula(t), p) for t, p in texts]
+    for (ta, aa), (tb, ab) in zip(built[0], built[10**9], strict=True):
+        assert np.array_equal(ta, tb) and np.array_equal(aa, ab)
+    assert any(t.shape[0] > 3 for t, _ in built[0])

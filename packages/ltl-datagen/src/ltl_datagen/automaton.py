@@ -140,6 +140,29 @@ def _dead_states(table: np.ndarray, accepting: np.ndarray) -> np.ndarray:
         live = grown
 
 
+#: Tables of at most this many (state, letter) entries are minimised and subset-constructed in
+#: plain Python, larger ones in numpy. Why two: numpy's per-call cost dominates on the small
+#: automata of Symbol corpora (measured: 1,500 random Symbol formulas, 4.1 s in Python, 6.2 s in
+#: numpy), while Craft's closer-until automata (hundreds of letters, thousands of subsets) spent
+#: 77% of a test-16-20 task in the Python subset construction. Both give the same canonical DFA
+#: (tests compare them); only speed depends on the choice.
+PYTHON_LIMIT = 4096
+
+
+def minimize(table: np.ndarray, accepting: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Minimal complete DFA of the part reachable from state 0, states in BFS order.
+
+    The numbering is canonical: equal languages give equal tables whatever the input numbering.
+    Moore refinement: states are split by (own class, classes of all successors) until no class
+    splits; then the classes are numbered breadth first from the initial one, successors in
+    letter order.
+    """
+    table = np.asarray(table, dtype=np.int64)
+    if table.size <= PYTHON_LIMIT:
+        return _minimize_python(table, accepting)
+    return _minimize_numpy(table, accepting)
+
+
 def _bfs(rows: list[list[int]], start: int) -> list[int]:
     """States reachable from ``start``, in breadth-first order (successors by valuation)."""
     order, seen = [start], {start}
@@ -151,14 +174,9 @@ def _bfs(rows: list[list[int]], start: int) -> list[int]:
     return order
 
 
-def minimize(table: np.ndarray, accepting: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Minimal complete DFA of the part reachable from state 0, states in BFS order.
-
-    The numbering is canonical: equal languages give equal tables whatever the input numbering.
-    """
-    rows = np.asarray(table, dtype=np.int64).tolist()
+def _minimize_python(table: np.ndarray, accepting: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    rows = table.tolist()
     order = _bfs(rows, 0)
-    # Moore refinement: split classes by (own class, classes of all successors) until stable.
     cls = {s: int(bool(accepting[s])) for s in order}
     count = len(set(cls.values()))
     while True:
@@ -175,6 +193,47 @@ def minimize(table: np.ndarray, accepting: np.ndarray) -> tuple[np.ndarray, np.n
     number = {c: i for i, c in enumerate(final)}
     new_table = np.array([[number[d] for d in quotient[c]] for c in final], dtype=np.int32)
     new_acc = np.array([bool(accepting[rep[c]]) for c in final], dtype=bool)
+    return new_table, new_acc
+
+
+def _reachable(table: np.ndarray, start: int) -> np.ndarray:
+    """States reachable from ``start`` (sorted), by whole breadth-first layers."""
+    seen = np.zeros(table.shape[0], dtype=bool)
+    seen[start] = True
+    frontier = np.array([start])
+    while frontier.size:
+        nxt = np.unique(table[frontier])
+        frontier = nxt[~seen[nxt]]
+        seen[frontier] = True
+    return np.flatnonzero(seen)
+
+
+def _row_classes(rows: np.ndarray) -> np.ndarray:
+    """A class id per row, equal exactly for equal rows."""
+    packed = np.ascontiguousarray(rows).view(np.dtype((np.void, rows.itemsize * rows.shape[1])))
+    return np.unique(packed.ravel(), return_inverse=True)[1].reshape(-1)
+
+
+def _minimize_numpy(table: np.ndarray, accepting: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    keep = _reachable(table, 0)
+    local = np.full(table.shape[0], -1, dtype=np.int64)
+    local[keep] = np.arange(keep.size)
+    t = local[table[keep]]  # the reachable part, renumbered (state 0 stays 0)
+    cls = np.asarray(accepting, dtype=bool)[keep].astype(np.int64)
+    count = len(np.unique(cls))
+    while True:  # one unique over all (own class, successor classes) rows per round
+        cls = _row_classes(np.column_stack([cls, cls[t]]))
+        new = int(cls.max()) + 1
+        if new == count:
+            break
+        count = new
+    _, rep = np.unique(cls, return_index=True)  # a representative state per class
+    quotient = cls[t[rep]].tolist()  # class -> successor classes by letter
+    final = _bfs(quotient, int(cls[0]))
+    number = np.full(count, -1, dtype=np.int64)
+    number[final] = np.arange(len(final))
+    new_table = number[np.asarray(quotient)[final]].astype(np.int32)
+    new_acc = np.asarray(accepting, dtype=bool)[keep][rep[final]]
     return new_table, new_acc
 
 
@@ -282,12 +341,6 @@ def _spot_to_dfa(f_spot, propositions: tuple[str, ...]) -> tuple[np.ndarray, np.
             if mask[:width].any():
                 after_end[s, e.dst] = True
     letter_of, first = _letters([m for _, _, m in edges], width)
-    # successor sets per (state, letter) as Python-int bit sets: exact for any number of states
-    succ_rows = [[0] * len(first) for _ in range(n)]
-    for s, d, mask in edges:
-        row, bit = succ_rows[s], 1 << d
-        for j in np.flatnonzero(mask[first]).tolist():
-            row[j] |= bit
     buchi = np.array([aut.state_is_accepting(s) for s in range(n)], dtype=bool)
     reach = after_end.copy()  # reach[s, d]: d reachable from s by >= 1 post-end steps
     while True:
@@ -300,6 +353,21 @@ def _spot_to_dfa(f_spot, propositions: tuple[str, ...]) -> tuple[np.ndarray, np.
     # Subset construction over letters (the NFA is usually deterministic already); the empty
     # set is the rejecting sink.
     init = aut.get_init_state_number()
+    build = _subsets_python if n * len(first) <= PYTHON_LIMIT else _subsets_numpy
+    rows, accepting = build(n, edges, first, init, acc_states, formula_text)
+    small, accepting = minimize(rows, accepting)
+    return np.ascontiguousarray(small[:, letter_of]), accepting
+
+
+def _subsets_python(
+    n: int, edges: list, first: np.ndarray, init: int, acc_states: np.ndarray, formula_text: str
+) -> tuple[np.ndarray, np.ndarray]:
+    """Subset construction with Python-int bit sets (small automata): (table, accepting)."""
+    succ_rows = [[0] * len(first) for _ in range(n)]
+    for s, d, mask in edges:
+        row, bit = succ_rows[s], 1 << d
+        for j in np.flatnonzero(mask[first]).tolist():
+            row[j] |= bit
     ids = {1 << init: 0}
     subsets = [1 << init]
     rows: list[list[int]] = []
@@ -312,16 +380,70 @@ def _spot_to_dfa(f_spot, propositions: tuple[str, ...]) -> tuple[np.ndarray, np.
             rest ^= low
         for key in nxt:
             if key not in ids:
-                if len(subsets) == MAX_DFA_SUBSETS:
-                    raise AutomatonTooLarge(formula_text, "subset-construction states",
-                                            len(subsets) + 1, MAX_DFA_SUBSETS)
+                _check_subsets(len(subsets), formula_text)
                 ids[key] = len(subsets)
                 subsets.append(key)
         rows.append([ids[key] for key in nxt])
     acc_bits = sum(1 << s for s in np.flatnonzero(acc_states).tolist())
     accepting = np.array([bool(x & acc_bits) for x in subsets], dtype=bool)
-    small, accepting = minimize(np.array(rows, dtype=np.int64), accepting)
-    return np.ascontiguousarray(small[:, letter_of]), accepting
+    return np.array(rows, dtype=np.int64), accepting
+
+
+def _subsets_numpy(
+    n: int, edges: list, first: np.ndarray, init: int, acc_states: np.ndarray, formula_text: str
+) -> tuple[np.ndarray, np.ndarray]:
+    """Subset construction in numpy (large automata): (table, accepting).
+
+    Sets are rows of uint64 words. Subsets are expanded in chunks in discovery order (at most
+    :data:`_CHUNK_BYTES` of successor sets at once): successor sets by OR over member states (one
+    operation per state), then one lookup per distinct new set (minimize renumbers canonically,
+    so discovery order does not matter).
+    """
+    n_letters, words = len(first), (n + 63) // 64
+    succ = np.zeros((n, n_letters, words), dtype=np.uint64)
+    for s, d, mask in edges:
+        succ[s, np.flatnonzero(mask[first]), d >> 6] |= np.uint64(1) << np.uint64(d & 63)
+    start = np.zeros(words, dtype=np.uint64)
+    start[init >> 6] = np.uint64(1) << np.uint64(init & 63)
+    ids = {start.tobytes(): 0}
+    subsets = [start]
+    rows: list[np.ndarray] = []
+    chunk = max(1, _CHUNK_BYTES // (8 * n_letters * words))  # subsets expanded at once
+    layer = 0
+    while layer < len(subsets):
+        frontier = np.stack(subsets[layer : layer + chunk])
+        member = np.unpackbits(frontier.astype("<u8").view(np.uint8), axis=1,
+                               bitorder="little")[:, :n].astype(bool)
+        nxt = np.zeros((len(frontier), n_letters, words), dtype=np.uint64)
+        for q in np.flatnonzero(member.any(axis=0)).tolist():
+            nxt[member[:, q]] |= succ[q]
+        flat = nxt.reshape(-1, words)
+        packed = np.ascontiguousarray(flat).view(np.dtype((np.void, 8 * words))).ravel()
+        uniq, first_at, inv = np.unique(packed, return_index=True, return_inverse=True)
+        targets = np.empty(len(uniq), dtype=np.int32)
+        for j, (key, at) in enumerate(zip(uniq.tolist(), first_at.tolist())):
+            hit = ids.get(key)
+            if hit is None:
+                _check_subsets(len(subsets), formula_text)
+                hit = ids[key] = len(subsets)
+                subsets.append(flat[at].copy())
+            targets[j] = hit
+        rows.extend(targets[inv.reshape(len(frontier), n_letters)])
+        layer += len(frontier)
+    acc_vec = np.zeros(words, dtype=np.uint64)
+    for s in np.flatnonzero(acc_states).tolist():
+        acc_vec[s >> 6] |= np.uint64(1) << np.uint64(s & 63)
+    return np.stack(rows), (np.stack(subsets) & acc_vec).any(axis=1)
+
+
+#: Bytes of successor sets one chunk of the numpy subset construction expands at once.
+_CHUNK_BYTES = 32 << 20
+
+
+def _check_subsets(count: int, formula_text: str) -> None:
+    if count == MAX_DFA_SUBSETS:
+        raise AutomatonTooLarge(formula_text, "subset-construction states", count + 1,
+                                MAX_DFA_SUBSETS)
 
 
 def compile_formula(formula: Formula | str, propositions: Sequence[str] | None = None) -> DFA:
