@@ -201,3 +201,15 @@ def test_python_and_numpy_strategies_build_the_same_dfas(random_formulas, monkey
     for (ta, aa), (tb, ab) in zip(built[0], built[10**9], strict=True):
         assert np.array_equal(ta, tb) and np.array_equal(aa, ab)
     assert any(t.shape[0] > 3 for t, _ in built[0])
+
+
+def test_unique_rows_is_exact_even_when_every_hash_collides(monkeypatch):
+    from ltl_datagen import automaton
+
+    rng = np.random.default_rng(3)
+    rows = rng.integers(0, 3, (500, 4)).astype(np.uint64)
+    for mult in (automaton._HASH_MULT, np.zeros_like(automaton._HASH_MULT)):  # real / all collide
+        monkeypatch.setattr(automaton, "_HASH_MULT", mult)
+        first, inv = automaton._unique_rows(rows)
+        assert np.array_equal(rows[first[inv]], rows)  # every row is its class's first row
+        assert len(first) == len(np.unique(rows, axis=0))  # and distinct rows are distinct classes

@@ -208,10 +208,39 @@ def _reachable(table: np.ndarray, start: int) -> np.ndarray:
     return np.flatnonzero(seen)
 
 
+#: Fixed odd multipliers of the row hash of :func:`_unique_rows` (any values work: equal rows
+#: always hash equal, and a collision is detected and resolved exactly).
+_HASH_MULT = (np.random.default_rng(20201025).integers(0, 2**63, 1 << 16, dtype=np.uint64)
+              * np.uint64(2) + np.uint64(1))
+
+
+def _unique_rows(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(first, inverse)``: the index of the first occurrence of each distinct row and every
+    row's class, exactly. Why not ``np.unique(axis=0)``: it sorts the rows as byte strings, which
+    took most of a Craft subset construction. Rows are hashed to one uint64, grouped by one
+    integer sort, and each row is compared with its group's first row; a hash collision falls
+    back to sorting the rows themselves."""
+    rows = np.ascontiguousarray(rows)
+    if rows.shape[1] == 1:
+        _, first, inv = np.unique(rows[:, 0], return_index=True, return_inverse=True)
+        return first, inv.reshape(-1)
+    mult = _HASH_MULT[np.arange(rows.shape[1]) % len(_HASH_MULT)]
+    with np.errstate(over="ignore"):
+        h = (rows.astype(np.uint64) * mult).sum(axis=1, dtype=np.uint64)
+    _, first, inv = np.unique(h, return_index=True, return_inverse=True)
+    inv = inv.reshape(-1)
+    step = max(1, (16 << 20) // (rows.itemsize * rows.shape[1]))
+    for lo in range(0, len(rows), step):  # the exact check, in bounded memory
+        if not np.array_equal(rows[lo : lo + step], rows[first[inv[lo : lo + step]]]):
+            packed = rows.view(np.dtype((np.void, rows.itemsize * rows.shape[1]))).ravel()
+            _, first, inv = np.unique(packed, return_index=True, return_inverse=True)
+            return first, inv.reshape(-1)
+    return first, inv
+
+
 def _row_classes(rows: np.ndarray) -> np.ndarray:
     """A class id per row, equal exactly for equal rows."""
-    packed = np.ascontiguousarray(rows).view(np.dtype((np.void, rows.itemsize * rows.shape[1])))
-    return np.unique(packed.ravel(), return_inverse=True)[1].reshape(-1)
+    return _unique_rows(rows)[1]
 
 
 def _minimize_numpy(table: np.ndarray, accepting: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -418,10 +447,10 @@ def _subsets_numpy(
         for q in np.flatnonzero(member.any(axis=0)).tolist():
             nxt[member[:, q]] |= succ[q]
         flat = nxt.reshape(-1, words)
-        packed = np.ascontiguousarray(flat).view(np.dtype((np.void, 8 * words))).ravel()
-        uniq, first_at, inv = np.unique(packed, return_index=True, return_inverse=True)
-        targets = np.empty(len(uniq), dtype=np.int32)
-        for j, (key, at) in enumerate(zip(uniq.tolist(), first_at.tolist())):
+        first_at, inv = _unique_rows(flat)
+        targets = np.empty(len(first_at), dtype=np.int32)
+        for j, at in enumerate(first_at.tolist()):
+            key = flat[at].tobytes()
             hit = ids.get(key)
             if hit is None:
                 _check_subsets(len(subsets), formula_text)

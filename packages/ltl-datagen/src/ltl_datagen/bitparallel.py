@@ -143,4 +143,18 @@ def batch_constant_accepted(batch: TreeBatch, domain: Domain, horizon: int) -> n
     small = Domain(
         domain.name, domain.propositions[: max(m, 1)], domain.unary_ops, domain.binary_ops
     )
-    return evaluate(relabelled, constant_traces(small, horizon), horizon, small).any(axis=1)
+    traces = constant_traces(small, horizon)
+    # All-false and all-true first: they satisfy about 94% of random Symbol trees (measured), and
+    # for Craft's 512 constants the rest then costs a fraction. Trees in chunks of bounded memory.
+    hit = evaluate(relabelled, traces[[0, -1]], horizon, small).any(axis=1)
+    rest = np.flatnonzero(~hit)
+    width = max(1, batch.arity.shape[1])
+    chunk = max(1, _EVAL_BYTES // (4 * width * len(traces)))
+    for lo in range(0, rest.size, chunk):
+        part = rest[lo : lo + chunk]
+        hit[part] = evaluate(relabelled.take(part), traces, horizon, small).any(axis=1)
+    return hit
+
+
+#: Bytes of truth values one evaluation of the constant check holds at once (trees are chunked).
+_EVAL_BYTES = 64 << 20
