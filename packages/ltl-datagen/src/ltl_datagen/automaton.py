@@ -157,7 +157,7 @@ def minimize(table: np.ndarray, accepting: np.ndarray) -> tuple[np.ndarray, np.n
     splits; then the classes are numbered breadth first from the initial one, successors in
     letter order.
     """
-    table = np.asarray(table, dtype=np.int64)
+    table = np.asarray(table)
     if table.size <= PYTHON_LIMIT:
         return _minimize_python(table, accepting)
     return _minimize_numpy(table, accepting)
@@ -175,7 +175,7 @@ def _bfs(rows: list[list[int]], start: int) -> list[int]:
 
 
 def _minimize_python(table: np.ndarray, accepting: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    rows = table.tolist()
+    rows = table.astype(np.int64).tolist()
     order = _bfs(rows, 0)
     cls = {s: int(bool(accepting[s])) for s in order}
     count = len(set(cls.values()))
@@ -238,20 +238,43 @@ def _unique_rows(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return first, inv
 
 
-def _row_classes(rows: np.ndarray) -> np.ndarray:
-    """A class id per row, equal exactly for equal rows."""
-    return _unique_rows(rows)[1]
+def _refine(cls: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """One Moore round: a class per state, equal exactly for equal (own class, successor classes).
+
+    The signature rows are never built whole (a Craft closer-until automaton has ~30k subset
+    states x ~2k letters, gigabytes as int64 rows): they are hashed a block of letters at a time,
+    grouped by the hash, and checked against their group's first state block by block; a hash
+    collision falls back to grouping the full rows.
+    """
+    states, letters = t.shape
+    step = max(1, (8 << 20) // (8 * max(states, 1)))
+    with np.errstate(over="ignore"):
+        h = cls.astype(np.uint64) * _HASH_MULT[0]
+        for lo in range(0, letters, step):
+            block = cls[t[:, lo : lo + step]].astype(np.uint64)
+            mult = _HASH_MULT[(1 + lo + np.arange(block.shape[1])) % len(_HASH_MULT)]
+            h += (block * mult).sum(axis=1, dtype=np.uint64)
+    _, first, inv = np.unique(h, return_index=True, return_inverse=True)
+    inv = inv.reshape(-1)
+    head = first[inv]
+    exact = np.array_equal(cls, cls[head]) and all(
+        np.array_equal(cls[t[:, lo : lo + step]], cls[t[head, lo : lo + step]])
+        for lo in range(0, letters, step)
+    )
+    if exact:
+        return inv
+    return _unique_rows(np.column_stack([cls, cls[t]]))[1]
 
 
 def _minimize_numpy(table: np.ndarray, accepting: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     keep = _reachable(table, 0)
-    local = np.full(table.shape[0], -1, dtype=np.int64)
-    local[keep] = np.arange(keep.size)
-    t = local[table[keep]]  # the reachable part, renumbered (state 0 stays 0)
+    local = np.full(table.shape[0], -1, dtype=np.int32)
+    local[keep] = np.arange(keep.size, dtype=np.int32)
+    t = local[table[keep]]  # the reachable part, renumbered (state 0 stays 0), int32
     cls = np.asarray(accepting, dtype=bool)[keep].astype(np.int64)
     count = len(np.unique(cls))
-    while True:  # one unique over all (own class, successor classes) rows per round
-        cls = _row_classes(np.column_stack([cls, cls[t]]))
+    while True:
+        cls = _refine(cls, t)
         new = int(cls.max()) + 1
         if new == count:
             break
