@@ -32,7 +32,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .errors import UnsupportedFormulaError
-from .formula import CORE_OPERATORS, Formula
+from .formula import CORE_OPERATORS, Formula, _chain_operands
 
 if TYPE_CHECKING:
     from .automaton import DFA
@@ -52,20 +52,12 @@ def neg(f: Formula) -> Formula:
     return Formula("!", (f,))
 
 
-def _operands(f: Formula, op: str) -> Iterable[Formula]:
-    if f.op == op:
-        for c in f.children:
-            yield from _operands(c, op)
-    else:
-        yield f
-
-
 def _chain(op: str, parts: Iterable[Formula]) -> Formula:
     """``&`` or ``|`` of ``parts``: flattened, folded, de-duplicated, sorted by printed form."""
     absorbing, neutral = (FALSE, TRUE) if op == "&" else (TRUE, FALSE)
     seen: dict[str, Formula] = {}
     for p in parts:
-        for q in _operands(p, op):
+        for q in _chain_operands(p, op):
             if q == absorbing:
                 return absorbing
             if q != neutral:
