@@ -35,6 +35,33 @@ def test_single_craft_env_passes_gymnasium_checker(craft_corpus):
     assert frame.ndim == 3 and frame.shape[2] == 3 and frame.dtype == np.uint8
 
 
+def test_render_draws_a_scene_without_the_env_module(craft_corpus):
+    """render.py depends on the world only: the env hands it a Scene (no import cycle), and the
+    text grid shows the robot, a resource only while it lies on the map, and walls."""
+    import ast
+    import inspect
+
+    from ltl_envs.craft import render
+
+    imported = {n.module for n in ast.walk(ast.parse(inspect.getsource(render)))
+                if isinstance(n, ast.ImportFrom)}
+    assert "env" not in imported and "ltl_envs.craft.env" not in imported
+    env = CraftVectorEnv(corpus=craft_corpus, num_envs=1, render_mode="rgb_array")
+    env.reset(seed=3)
+    scene = env.scene(0)
+    assert scene.formula == str(env.formula(0)) and scene.t == 0
+    assert np.array_equal(render.draw(scene), env.render_env(0))
+    rows = render.text(scene)
+    assert len(rows) == W.SIZE and rows[0] == "#" * W.SIZE
+    r, c = divmod(scene.pos, W.SIZE)
+    assert rows[r][c] == render.ROBOT_TEXT[scene.dir]
+    gold = W.OBJECTS.index("gold")
+    held = render.Scene(**{**scene.__dict__, "status": np.array([1, 0, 0, 0])})
+    gr, gc = divmod(int(scene.objects[gold]), W.SIZE)
+    assert rows[gr][gc] == render.LETTERS["gold"]
+    assert render.text(held)[gr][gc] == "."
+
+
 def test_make_vec_craft_observation_layout(craft_corpus):
     env = gym.make_vec("ltl_envs/Craft-v0", num_envs=6, vectorization_mode="vector_entry_point",
                        corpus=craft_corpus, split="train")

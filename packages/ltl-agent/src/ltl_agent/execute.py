@@ -138,7 +138,7 @@ def _episode(
         from ltl_envs.craft import render
         from ltl_envs.craft import world as W
 
-        start_map, shortest = tuple(render.text(env, 0)), int(info["shortest"][0])
+        start_map, shortest = tuple(render.text(env.scene(0))), int(info["shortest"][0])
     agent.eval()
     state, start, steps = None, np.ones(1, dtype=bool), []
     for t in range(1, env.horizon + 1):

@@ -40,6 +40,7 @@ from ..vector import FormulaVectorEnv
 from . import world as W
 from .closer import closer_name, closer_until
 from .maps import MapBank
+from .render import Scene, draw
 
 N_CHANNELS = 11
 
@@ -228,9 +229,17 @@ class CraftVectorEnv(FormulaVectorEnv):
     def render_env(self, env_index: int) -> np.ndarray:
         """An RGB frame (H, W, 3) uint8 of environment ``env_index``: grid, robot, held items,
         the formula."""
-        from .render import draw
+        return draw(self.scene(env_index))
 
-        return draw(self, env_index)
+    def scene(self, env_index: int = 0) -> Scene:
+        """A snapshot of environment ``env_index`` for drawing (:mod:`.render`)."""
+        i = env_index
+        return Scene(
+            objects=self.objects[i].copy(), status=self.status[i].copy(), pos=int(self.pos[i]),
+            dir=int(self.dir[i]), t=int(self.t[i]), horizon=self.horizon, q=int(self.q[i]),
+            shortest=int(self.shortest[i]), formula=str(self.formula(i)),
+            run_formula=str(self.run_formula(i)),
+        )
 
 
 class CraftEnv(FormulaEnv):

@@ -4,20 +4,21 @@ Each object kind has a colour and a letter; the robot is a dark disc with a notc
 direction; held items and the bin's contents are listed below the grid, then the formula (raw and
 as the DFA runs it, after closer-until) and the step, DFA state and last reward. :func:`text`
 is the same grid as lines of characters, for terminals (``ltl-agent run``).
+
+Both draw a :class:`Scene`, a snapshot of one environment that the environment builds
+(``CraftVectorEnv.scene``): this module knows the world's layout (:mod:`.world`) but not the
+environment class, so that class imports it without a cycle, and a scene draws without one.
 """
 
 from __future__ import annotations
 
 import textwrap
-from typing import TYPE_CHECKING
+from dataclasses import dataclass
 
 import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 
 from . import world as W
-
-if TYPE_CHECKING:
-    from .env import CraftVectorEnv
 
 CELL = 40
 COLOURS = {
@@ -32,8 +33,24 @@ _NOTCH = {0: (0, -1), 1: (0, 1), 2: (-1, 0), 3: (1, 0)}
 ROBOT_TEXT = "^v<>"
 
 
-def draw(env: CraftVectorEnv, i: int) -> np.ndarray:
-    """RGB frame of environment ``i`` of ``env``."""
+@dataclass(frozen=True)
+class Scene:
+    """What a person sees of one Craft environment at one step."""
+
+    objects: np.ndarray  # (9,) cell of each object, ``world.OBJECTS`` order
+    status: np.ndarray  # (4,) per resource: 0 on the map, 1 held, 2 in the bin
+    pos: int
+    dir: int
+    t: int
+    horizon: int
+    q: int  # DFA state
+    shortest: int  # the planner's shortest solution from the episode's start (-1: none)
+    formula: str
+    run_formula: str  # as the DFA runs it, after closer-until
+
+
+def draw(scene: Scene) -> np.ndarray:
+    """RGB frame (H, W, 3) uint8 of ``scene``."""
     width = W.SIZE * CELL
     text_h = 150
     img = Image.new("RGB", (width if width > 420 else 420, width + text_h), (255, 255, 255))
@@ -45,9 +62,9 @@ def draw(env: CraftVectorEnv, i: int) -> np.ndarray:
         d.rectangle(box, fill=(60, 60, 60) if W.WALL[cell] else (235, 235, 225),
                     outline=(200, 200, 200))
     for k, name in enumerate(W.OBJECTS):
-        if k >= W.FIXED and env.status[i, k - W.FIXED] != 0:
+        if k >= W.FIXED and scene.status[k - W.FIXED] != 0:
             continue
-        r, c = divmod(int(env.objects[i, k]), W.SIZE)
+        r, c = divmod(int(scene.objects[k]), W.SIZE)
         box = (c * CELL + 4, r * CELL + 4, (c + 1) * CELL - 5, (r + 1) * CELL - 5)
         if k < W.FIXED:
             d.rectangle(box, fill=COLOURS[name])
@@ -55,19 +72,19 @@ def draw(env: CraftVectorEnv, i: int) -> np.ndarray:
             d.ellipse(box, fill=COLOURS[name])
         d.text((c * CELL + CELL // 2 - 3, r * CELL + CELL // 2 - 6), LETTERS[name], fill=(0, 0, 0),
                font=font)
-    r, c = divmod(int(env.pos[i]), W.SIZE)
+    r, c = divmod(scene.pos, W.SIZE)
     cx, cy = c * CELL + CELL // 2, r * CELL + CELL // 2
     d.ellipse((cx - 13, cy - 13, cx + 13, cy + 13), fill=(30, 30, 30))
-    dx, dy = _NOTCH[int(env.dir[i])]
+    dx, dy = _NOTCH[scene.dir]
     d.line((cx, cy, cx + dx * 17, cy + dy * 17), fill=(255, 80, 80), width=4)
-    held = [W.OBJECTS[W.FIXED + j] for j in range(W.N_RESOURCES) if env.status[i, j] == 1]
-    in_bin = [W.OBJECTS[W.FIXED + j] for j in range(W.N_RESOURCES) if env.status[i, j] == 2]
+    held = [W.OBJECTS[W.FIXED + j] for j in range(W.N_RESOURCES) if scene.status[j] == 1]
+    in_bin = [W.OBJECTS[W.FIXED + j] for j in range(W.N_RESOURCES) if scene.status[j] == 2]
     lines = [
-        f"step {int(env.t[i])}/{env.horizon}  dfa state {int(env.q[i])}  "
-        f"shortest {int(env.shortest[i])}",
+        f"step {scene.t}/{scene.horizon}  dfa state {scene.q}  "
+        f"shortest {scene.shortest}",
         f"holding: {', '.join(held) or '-'}   bin: {', '.join(in_bin) or '-'}",
-        *textwrap.wrap(f"formula: {env.formula(i)}", 66),
-        *textwrap.wrap(f"runs as: {env.run_formula(i)}", 66),
+        *textwrap.wrap(f"formula: {scene.formula}", 66),
+        *textwrap.wrap(f"runs as: {scene.run_formula}", 66),
     ]
     y = width + 6
     for line in lines[:9]:
@@ -76,12 +93,12 @@ def draw(env: CraftVectorEnv, i: int) -> np.ndarray:
     return np.asarray(img, dtype=np.uint8)
 
 
-def text(env: CraftVectorEnv, i: int) -> list[str]:
-    """Environment ``i``'s grid as text rows: ``#`` wall, ``.`` free, :data:`LETTERS` for objects
+def text(scene: Scene) -> list[str]:
+    """The scene's grid as text rows: ``#`` wall, ``.`` free, :data:`LETTERS` for objects
     (a resource only while it lies on its cell), the robot as :data:`ROBOT_TEXT`."""
     cells = ["#" if wall else "." for wall in W.WALL]
     for k, name in enumerate(W.OBJECTS):
-        if k < W.FIXED or env.status[i, k - W.FIXED] == 0:
-            cells[int(env.objects[i, k])] = LETTERS[name]
-    cells[int(env.pos[i])] = ROBOT_TEXT[int(env.dir[i])]
+        if k < W.FIXED or scene.status[k - W.FIXED] == 0:
+            cells[int(scene.objects[k])] = LETTERS[name]
+    cells[scene.pos] = ROBOT_TEXT[scene.dir]
     return ["".join(cells[r * W.SIZE : (r + 1) * W.SIZE]) for r in range(W.SIZE)]
