@@ -201,7 +201,7 @@ def test_wilson_interval_is_inside_unit_range_and_brackets_rate():
     assert lo < 0.5 < hi and abs((0.5 - lo) - (hi - 0.5)) < 1e-9
 
 
-def test_craft_agent_uses_a_cnn_and_two_gru_layers(craft_corpus, tmp_path):
+def test_craft_agent_uses_a_cnn_and_two_gru_layers(craft_corpus, tmp_path, monkeypatch):
     run = train(craft_corpus, tmp_path / "c", _config(num_envs=16, total_env_steps=16 * 15),
                 progress=False, log=lambda m: None)
     ckpt = load_checkpoint(run)
@@ -219,9 +219,22 @@ def test_craft_agent_uses_a_cnn_and_two_gru_layers(craft_corpus, tmp_path):
     assert np.isnan(result.mean_steps) == (result.successes == 0)
     again = evaluate(agent, corpus, ["test-in"], num_envs=4)  # the deterministic policy
     assert repr(again) == repr([result])
-    # the CNN sees the grid: blanking it changes the policy
+    # evaluation runs on novel maps (never a training map), a set per evaluation seed
+    import ltl_agent.evaluate as ev
+
+    made = []
+
+    def spy(*args, **kwargs):
+        made.append(kwargs)
+        return make_env(*args, **kwargs)
+
     from ltl_agent.envs import make_env
 
+    monkeypatch.setattr(ev, "make_env", spy)
+    evaluate(agent, corpus, ["test-in"], seeds=(0, 7), num_envs=4)
+    assert made and all(k["novel_maps"] is True for k in made)
+    assert {k["map_seed"] for k in made} == {0, 7}
+    # the CNN sees the grid: blanking it changes the policy
     env = make_env(corpus, "train", 2, seed=0)
     obs, _ = env.reset(seed=0)
     start = np.ones(2, dtype=bool)

@@ -19,7 +19,12 @@ from ltl_envs.craft import planner
 from ltl_envs.craft import world as W
 from ltl_envs.craft.closer import closer_until
 from ltl_envs.craft.env import compile_craft
-from ltl_envs.errors import ActionError, CorpusDomainError, FormulaTransformError
+from ltl_envs.errors import (
+    ActionError,
+    ArgumentError,
+    CorpusDomainError,
+    FormulaTransformError,
+)
 from ltl_envs.solvability import craft_solvable
 
 
@@ -193,6 +198,31 @@ def _random_search(world_map, dfa, horizon, n, rng, first_lasting=False):
     if first_lasting:
         return int(lasting[accepted].min()) if accepted.any() else 99
     return int(accepted.sum()), vals
+
+
+def _map_rows(bank):
+    return {(*bank.objects[j].tolist(), int(bank.robot[j]), int(bank.direction[j]))
+            for j in range(bank.bank_size)}
+
+
+def test_novel_maps_never_coincide_with_training_maps(craft_corpus):
+    """Evaluation banks (novel=True, one per evaluation seed) share no map with the training bank
+    of any of those seeds, nor with each other; a seed gives the same novel maps every time."""
+    from ltl_envs.craft.maps import MapBank
+
+    train = set().union(*(_map_rows(MapBank(15, map_seed=s)) for s in range(4)))
+    novel = [_map_rows(MapBank(15, map_seed=s, novel=True)) for s in range(8)]
+    assert all(len(rows) == 256 for rows in novel)
+    assert not train & set().union(*novel)
+    assert all(not novel[a] & novel[b] for a in range(8) for b in range(a))
+    assert _map_rows(MapBank(15, map_seed=3, novel=True)) == novel[3]
+    env = CraftVectorEnv(corpus=craft_corpus, num_envs=4, novel_maps=True, map_seed=5)
+    env.reset(seed=0)
+    used = {(*env.objects[i].tolist(), int(env._start_pos[i]), int(env._start_dir[i]))
+            for i in range(4)}
+    assert used <= novel[5] and not used & train
+    with pytest.raises(ArgumentError, match="novel_maps must be True or False, got 1"):
+        CraftVectorEnv(corpus=craft_corpus, novel_maps=1)
 
 
 def test_unsolvable_map_is_never_solved_by_random_search():

@@ -231,7 +231,8 @@ def eval_cmd(run, corpus, seeds, splits, num_envs, max_formulas, json_out) -> No
 @click.option("--horizon", type=click.IntRange(min=1), default=None,
               help="Steps of the episode (default: the run's horizon).")
 @click.option("--map-seed", type=click.IntRange(min=0), default=None,
-              help="Craft: the random maps to draw from (default 0, as in training).")
+              help="Craft: the random novel maps (never a training map) to draw from "
+                   "(default 0).")
 def run_cmd(run, formula, seed, horizon, map_seed) -> None:
     """Execute a typed FORMULA zero-shot with RUN's deterministic policy, step by step.
 

@@ -16,7 +16,7 @@ import torch
 
 from ltl_datagen.corpus import Corpus
 
-from .envs import check_corpus, make_env
+from .envs import check_corpus, corpus_domain, make_env
 from .errors import LtlAgentError
 from .models import Agent, EnvSpec
 
@@ -62,12 +62,15 @@ def evaluate_split(
     """Run one deterministic episode on each formula of ``split`` (the first ``max_formulas``)."""
     # an agent from elsewhere (scripts/sb3_baseline.py wraps SB3) has no config: the static view
     model = getattr(getattr(agent, "config", None), "model", "ours")
-    probe = make_env(corpus, split, 1, model=model, seed=seed, selection="sequential")
+    # Craft: maps never used in training (a candidate stream disjoint from training's), a new
+    # set per evaluation seed
+    maps = {"novel_maps": True, "map_seed": seed} if corpus_domain(corpus) == "craft" else {}
+    probe = make_env(corpus, split, 1, model=model, seed=seed, selection="sequential", **maps)
     agent.spec.check_compatible(EnvSpec.from_env(probe))
     n_formulas = probe.num_formulas
     target = n_formulas if not max_formulas else min(n_formulas, max_formulas)
     n = max(1, min(num_envs, target))
-    env = make_env(corpus, split, n, model=model, seed=seed, selection="sequential")
+    env = make_env(corpus, split, n, model=model, seed=seed, selection="sequential", **maps)
     ids = np.asarray(corpus.column("id"))[corpus.split_indices(split)]
     obs, _ = env.reset(seed=seed)
     was_training = agent.training

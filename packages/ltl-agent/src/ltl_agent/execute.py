@@ -76,10 +76,10 @@ def execute(
 ) -> Execution:
     """One episode of ``run``'s deterministic policy on the formula ``text`` (Spot syntax).
 
-    ``horizon`` defaults to the run's; ``map_seed`` picks Craft's random maps (default 0, as the
-    env's). User errors (unreadable checkpoint, malformed formula, unknown proposition, another
-    domain's formula, no accepted trace at the horizon, a map seed for Symbol) raise this
-    package's, ltl-datagen's or ltl-envs' errors.
+    ``horizon`` defaults to the run's; ``map_seed`` picks Craft's random maps (default 0), drawn
+    like an evaluation's: never a map training used (``novel_maps``). User errors (unreadable
+    checkpoint, malformed formula, unknown proposition, another domain's formula, no accepted trace
+    at the horizon, a map seed for Symbol) raise this package's, ltl-datagen's or ltl-envs' errors.
     """
     ckpt = load_checkpoint(run)
     domain = get_domain(ckpt.spec.domain)
@@ -89,7 +89,9 @@ def execute(
     _check_formula(text, domain, run)
     ckpt.config.configure_torch()
     agent = ckpt.agent()
-    extra: dict[str, Any] = {"map_seed": map_seed or 0} if domain.name == "craft" else {}
+    extra: dict[str, Any] = (
+        {"map_seed": map_seed or 0, "novel_maps": True} if domain.name == "craft" else {}
+    )
     with tempfile.TemporaryDirectory(prefix="ltl-agent-run-") as tmp:
         path = Path(tmp) / "formula.parquet"
         write_formula_list(path, {_SPLIT: [text]}, domain, horizon)

@@ -53,6 +53,13 @@ def real(name: str, value: Any, *, lo: float, hi: float) -> float:
     return v
 
 
+def flag(name: str, value: Any) -> bool:
+    """A bool (numpy's too); ``1`` or ``"yes"`` are refused rather than read as true."""
+    if not isinstance(value, bool | np.bool_):
+        raise ArgumentError(f"{name} must be True or False, got {value!r}")
+    return bool(value)
+
+
 def seed_value(name: str, value: Any) -> int:
     """One uint64 seed."""
     return integer(name, value, lo=0, hi=SEED_END - 1, allowed="in [0, 2**64)")

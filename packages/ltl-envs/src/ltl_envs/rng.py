@@ -19,6 +19,8 @@ _M2 = np.uint64(0x94D049BB133111EB)
 STREAM_FORMULA = 1
 STREAM_MAP = 2
 STREAM_MAP_CANDIDATE = 3
+#: Evaluation maps (``novel_maps=True``): a stream disjoint from training's candidates.
+STREAM_NOVEL_MAP_CANDIDATE = 4
 
 
 def mix64(x: np.ndarray) -> np.ndarray:

@@ -57,7 +57,10 @@ class CraftVectorEnv(FormulaVectorEnv):
     Extra kwargs: ``map_pool`` (solvable maps kept per formula, 16), ``map_bank`` (candidate maps
     shared by all formulas, 256), ``map_tries`` (maps tried per formula before it is reported
     unsolvable, 64), ``map_seed`` (0, in ``[0, 2**64)``; the maps are a function of it, not of the
-    episode seed). The first three must be >= 1; pool and tries are capped at ``map_bank``.
+    episode seed), ``novel_maps`` (False; True draws the candidate maps from a stream disjoint
+    from training's, so an evaluation with it never meets a map training used: ``ltl-agent eval``
+    sets it, with ``map_seed`` = the evaluation seed). The first three must be >= 1; pool and
+    tries are capped at ``map_bank``.
     """
 
     domain = CRAFT
@@ -69,7 +72,8 @@ class CraftVectorEnv(FormulaVectorEnv):
 
     def __init__(
         self, corpus, split: str = "train", num_envs: int = 1, *, map_pool: int = 16,
-        map_bank: int = 256, map_tries: int = 64, map_seed: int = 0, **kwargs: Any,
+        map_bank: int = 256, map_tries: int = 64, map_seed: int = 0, novel_maps: bool = False,
+        **kwargs: Any,
     ) -> None:
         # Checked before the corpus is loaded; a pool or a try budget of 0 would otherwise serve
         # every formula as unsolvable without a word.
@@ -79,7 +83,8 @@ class CraftVectorEnv(FormulaVectorEnv):
         map_seed = checks.seed_value("map_seed", map_seed)
         super().__init__(corpus, split, num_envs, **kwargs)
         self.maps = MapBank(self.horizon, bank_size=map_bank, pool_size=map_pool,
-                            max_tries=map_tries, map_seed=map_seed)
+                            max_tries=map_tries, map_seed=map_seed,
+                            novel=checks.flag("novel_maps", novel_maps))
         n = self.num_envs
         self.objects = np.zeros((n, W.N_OBJECTS), dtype=np.int64)
         self.pos = np.zeros(n, dtype=np.int64)

@@ -5,9 +5,10 @@ episode. Instead, a :class:`MapBank` holds ``bank_size`` random candidate maps (
 function of ``(map_seed, j)``) with their world graphs, shared by all formulas; a formula's pool is
 the first ``pool_size`` maps, in a formula-specific order through the bank, on which the exact
 planner solves it (at most ``max_tries`` tried). Each episode then draws one map of its formula's
-pool uniformly. A formula no tried map solves is recorded in :attr:`MapBank.unsolvable` (id ->
-tries) and still served, on a map it cannot solve, so an evaluation counts it as a failure instead
-of dropping it from the denominator.
+pool uniformly. ``novel=True`` draws the candidates from a stream disjoint from the training one,
+for evaluation on maps the agent never trained on (DESIGN.md, section 5). A formula no tried map
+solves is recorded in :attr:`MapBank.unsolvable` (id -> tries) and still served, on a map it cannot
+solve, so an evaluation counts it as a failure instead of dropping it from the denominator.
 """
 
 from __future__ import annotations
@@ -43,15 +44,17 @@ class MapBank:
 
     def __init__(
         self, horizon: int, *, bank_size: int = 256, pool_size: int = 16, max_tries: int = 64,
-        map_seed: int = 0,
+        map_seed: int = 0, novel: bool = False,
     ) -> None:
         self.horizon = horizon
         self.bank_size = bank_size
         self.pool_size = min(pool_size, bank_size)
         self.max_tries = min(max_tries, bank_size)
         self.map_seed = map_seed
+        self.novel = novel
+        stream = rng.STREAM_NOVEL_MAP_CANDIDATE if novel else rng.STREAM_MAP_CANDIDATE
         u = rng.draws(np.full(bank_size, map_seed, dtype=np.uint64),
-                      np.arange(bank_size, dtype=np.uint64), rng.STREAM_MAP_CANDIDATE, 26)
+                      np.arange(bank_size, dtype=np.uint64), stream, 26)
         self.objects, self.robot, self.direction = W.sample_maps(u)
         self._graphs: dict[int, planner.WorldGraph] = {}
         self.pools: dict[int, Pool] = {}
