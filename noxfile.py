@@ -72,7 +72,15 @@ def mutation(session: nox.Session) -> None:
 @nox.session(name="paper-symbol", python="3.11")
 def paper_symbol(session: nox.Session) -> None:
     """README's Symbol results: corpora, every run, evaluation, the table; re-run to continue
-    where it stopped (args go to scripts/paper_symbol.py, e.g. `-- --hours 2`)."""
+    where it stopped (args go to scripts/paper.py, e.g. `-- --hours 2`)."""
     _install(session)
     session.install("tensorboard")
-    session.run("python", "scripts/paper_symbol.py", *session.posargs)
+    session.run("python", "scripts/paper.py", "symbol", *session.posargs)
+
+
+@nox.session(name="paper-craft", python="3.11")
+def paper_craft(session: nox.Session) -> None:
+    """README's Craft results, as paper-symbol (args go to scripts/paper.py)."""
+    _install(session)
+    session.install("tensorboard")
+    session.run("python", "scripts/paper.py", "craft", *session.posargs)

@@ -1,19 +1,20 @@
-"""The Symbol results of README from a clean checkout: corpora, every training run, evaluation.
+"""README's Symbol or Craft results from a clean checkout: corpora, every training run, evaluation.
 
-    python scripts/paper_symbol.py [--jobs 2] [--hours H] [--only NAME ...] [--dry-run]
+    python scripts/paper.py {symbol,craft} [--jobs 2] [--hours H] [--only NAME ...] [--dry-run]
 
 Re-running continues where it stopped: a corpus whose shards exist is resumed (``ltl-datagen make
 --resume``), a run with a checkpoint is resumed (``ltl-agent train --resume``), a finished run is
-evaluated on every formula of every test split once (``eval.json`` next to its checkpoint) and
-on the hand-written formula families (``families.json``, from ``ltl-datagen families``). Runs
+evaluated on every formula of every test split once (``eval.json`` next to its checkpoint; Craft
+with several evaluation seeds, each on its own novel maps) and, for Symbol, on the hand-written
+formula families (``families.json``, from ``ltl-datagen families``). Runs
 go two at a time with one torch thread each (what two cores do best); ``--hours`` stops the
 trainings at a deadline with the same effect as Ctrl-C (each finishes its update and checkpoints),
 so a time-boxed session leaves every run resumable; so does ``kill -TERM`` of this script (it
 passes the stop on and waits) and Ctrl-C in its terminal (which the trainings receive too). At
 the end it prints ``ltl-agent table``.
 
-Corpora go to ``corpora/`` (generated, not committed), runs to ``results/symbol/<name>/``, the
-processes' output to ``logs/<name>.log``.
+Corpora go to ``corpora/``, runs to ``results/<domain>/<name>/``, the processes' output to
+``logs/<name>.log``.
 """
 
 from __future__ import annotations
@@ -30,7 +31,6 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 CORPORA = ROOT / "corpora"
-RESULTS = ROOT / "results" / "symbol"
 LOGS = ROOT / "logs"
 
 #: name -> ``ltl-datagen make`` arguments. ``symbol``: the default corpus v2 (blind bound <= 0.15);
@@ -45,6 +45,8 @@ CORPUS_ARGS: dict[str, list[str]] = {
     # is right, and fails G !d, F a & G !d, ... for it
     "symbol-easy": ["--domain", "symbol", "--n", "2500", "--n-test", "1", "--seed", "1",
                     "--allow-constant", "--max-accept-ratio", "1", "--blind-cap", "none"],
+    # the paper's Craft size: 4,000 training formulas, 1,000 per test split
+    "craft": ["--domain", "craft", "--n", "4000", "--n-test", "1000", "--seed", "0"],
 }
 
 
@@ -58,10 +60,19 @@ class Run:
     mix: str = ""
     """A corpus whose train split joins training (A2CConfig.train_mix), or none."""
 
+    @property
+    def domain(self) -> str:
+        args = CORPUS_ARGS[self.corpus]
+        return args[args.index("--domain") + 1]
+
+    @property
+    def out(self) -> Path:
+        return ROOT / "results" / self.domain / self.name
+
 
 STEPS = 30_000_000
 #: In the order they are started: the headline comparison first (ours vs the formula-blind agent).
-RUNS = [
+SYMBOL_RUNS = [
     Run("ours-s1", "symbol", "ours", 1, STEPS),
     Run("no-language-s1", "symbol", "no-language", 1, STEPS),
     Run("ours-s2", "symbol", "ours", 2, STEPS),
@@ -78,6 +89,19 @@ RUNS = [
     Run("progression-s2", "symbol", "progression", 2, STEPS),
     Run("progression-s3", "symbol", "progression", 3, STEPS),
 ]
+CRAFT_STEPS = 20_000_000
+CRAFT_RUNS = [
+    Run("ours-s1", "craft", "ours", 1, CRAFT_STEPS),
+    Run("no-structure-s1", "craft", "no-structure", 1, CRAFT_STEPS),
+    Run("ours-s2", "craft", "ours", 2, CRAFT_STEPS),
+    Run("no-language-s1", "craft", "no-language", 1, CRAFT_STEPS),
+    Run("no-time-s1", "craft", "no-time", 1, CRAFT_STEPS),
+    Run("ours-s3", "craft", "ours", 3, CRAFT_STEPS),
+]
+RUNS = {"symbol": SYMBOL_RUNS, "craft": CRAFT_RUNS}
+#: ``ltl-agent eval --seeds``: Craft evaluates each test formula once per seed, on that seed's
+#: novel maps (never a training map).
+EVAL_SEEDS = {"symbol": "0", "craft": "0,1,2"}
 
 
 def corpus_path(name: str) -> Path:
@@ -107,7 +131,7 @@ def run_state(run: Run) -> tuple[int, int] | None:
     """(env steps done, env steps planned) from the run's checkpoint; None before the first."""
     from ltl_agent.checkpoint import CHECKPOINT, load_checkpoint
 
-    out = RESULTS / run.name
+    out = run.out
     if not (out / CHECKPOINT).exists():
         return None
     ckpt = load_checkpoint(out)
@@ -116,7 +140,7 @@ def run_state(run: Run) -> tuple[int, int] | None:
 
 
 def train_command(run: Run) -> list[str]:
-    out = RESULTS / run.name
+    out = run.out
     corpus = str(corpus_path(run.corpus))
     if run_state(run) is not None:
         return ["ltl-agent", "train", corpus, "--resume", str(out), "--no-progress",
@@ -132,7 +156,7 @@ def needs_eval(run: Run, results: str) -> bool:
     state = run_state(run)
     if state is None or state[0] < state[1]:
         return False
-    path = RESULTS / run.name / results
+    path = run.out / results
     if not path.exists():
         return True
     return json.loads(path.read_text()).get("env_steps") != state[0]
@@ -140,20 +164,23 @@ def needs_eval(run: Run, results: str) -> bool:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("domain", choices=sorted(RUNS), help="which results")
     ap.add_argument("--jobs", type=int, default=2, help="runs at a time (one thread each)")
     ap.add_argument("--hours", type=float, default=None, help="stop the trainings after this")
     ap.add_argument("--only", nargs="+", default=None, help="run names (default: all)")
     ap.add_argument("--dry-run", action="store_true", help="print the commands only")
     args = ap.parse_args()
-    runs = [r for r in RUNS if args.only is None or r.name in args.only]
-    unknown = set(args.only or ()) - {r.name for r in RUNS}
+    plan = RUNS[args.domain]
+    runs = [r for r in plan if args.only is None or r.name in args.only]
+    unknown = set(args.only or ()) - {r.name for r in plan}
     if unknown:
-        sys.exit(f"unknown run(s) {sorted(unknown)}; known: {', '.join(r.name for r in RUNS)}")
+        sys.exit(f"unknown run(s) {sorted(unknown)}; known: {', '.join(r.name for r in plan)}")
     deadline = None if args.hours is None else time.time() + args.hours * 3600
     for name in dict.fromkeys([*(r.corpus for r in runs), *(r.mix for r in runs if r.mix)]):
         make_corpus(name, -1, args.dry_run)
     LOGS.mkdir(exist_ok=True)
-    RESULTS.mkdir(parents=True, exist_ok=True)
+    results_dir = ROOT / "results" / args.domain
+    results_dir.mkdir(parents=True, exist_ok=True)
     env = dict(os.environ, OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
     todo = [r for r in runs if (s := run_state(r)) is None or s[0] < s[1]]
     running: dict[str, subprocess.Popen] = {}
@@ -188,28 +215,28 @@ def main() -> None:
         for name, p in list(running.items()):
             if p.poll() is not None:
                 del running[name]
-                state = run_state(next(r for r in RUNS if r.name == name))
+                state = run_state(next(r for r in plan if r.name == name))
                 print(f"{name}: exit {p.returncode}, env steps {state}", flush=True)
         time.sleep(0.5 if args.dry_run else 10)
-    if not FAMILIES.exists():
-        cmd = ["ltl-datagen", "families", "-o", str(FAMILIES), *FAMILY_ARGS]
-        print("$", " ".join(cmd), flush=True)
-        if not args.dry_run:
-            subprocess.run(cmd, check=True)
+    evaluations = [("eval.json", None)]
+    if args.domain == "symbol":
+        evaluations.append(("families.json", FAMILIES))
+        if not FAMILIES.exists():
+            cmd = ["ltl-datagen", "families", "-o", str(FAMILIES), *FAMILY_ARGS]
+            print("$", " ".join(cmd), flush=True)
+            if not args.dry_run:
+                subprocess.run(cmd, check=True)
     for run in runs:
-        for results, corpus in (("eval.json", corpus_path(run.corpus)),
-                                ("families.json", FAMILIES)):
+        for results, corpus in evaluations:
             if needs_eval(run, results) and not args.dry_run and not asked["stop"]:
-                out = RESULTS / run.name
-                cmd = ["ltl-agent", "eval", str(out), str(corpus), "--json-out",
-                       str(out / results)]
+                cmd = ["ltl-agent", "eval", str(run.out), str(corpus or corpus_path(run.corpus)),
+                       "--seeds", EVAL_SEEDS[args.domain], "--json-out", str(run.out / results)]
                 print("$", " ".join(cmd), flush=True)
                 subprocess.run(cmd, check=True, env=env, cwd=ROOT)
-    for results in ("eval.json", "families.json"):
-        done = [str(RESULTS / r.name) for r in RUNS if (RESULTS / r.name / results).exists()]
+    for results, _ in evaluations:
+        done = [str(r.out) for r in plan if (r.out / results).exists()]
         if done:
             subprocess.run(["ltl-agent", "table", *done, "--results", results], check=False)
-
 
 if __name__ == "__main__":
     main()
