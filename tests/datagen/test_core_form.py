@@ -3,12 +3,13 @@
 Equivalence is checked, not assumed: both sides are compiled through Spot into minimal DFAs, which
 are canonical (states numbered breadth-first), so equal languages give equal tables; and the
 textbook evaluator (an oracle independent of Spot) on the core form agrees with Spot's DFA of the
-original on random traces. (Not the evaluator on the original: its ``M`` requires the left operand
-before the right one holds, where Spot's ``f M g = g U (f & g)`` requires ``g``.)
+original on random traces; and the evaluator on the original agrees with Spot's DFA on every
+short trace, for every operator.
 """
 
 from __future__ import annotations
 
+import itertools
 import time
 
 import numpy as np
@@ -117,3 +118,19 @@ def test_random_formulas_over_all_operators_keep_their_language():
         assert [holds(g, w) for w in traces] == [dfa.accepts(w) for w in traces], (str(f), str(g))
         rewritten += not f.operators() <= CORE_OPERATORS
     assert rewritten > 150 and refused < 100
+
+
+@pytest.mark.parametrize("text", [
+    "a U b", "a M b", "a R b", "a W b", "X a", "X[!] a", "a -> b", "a <-> b", "a xor b",
+    "F a", "G a", "(a M b) W !a", "!(b M a) U X[!] b",
+])
+def test_textbook_evaluator_agrees_with_spot_on_every_short_trace(text):
+    """Every trace over {a, b} of 1 to 5 steps: the evaluator on the formula as typed (not its
+    core form) against Spot's DFA."""
+    f = parse(text)
+    dfa = compile_formula(f, ("a", "b"))
+    letters = [frozenset(), frozenset("a"), frozenset("b"), frozenset("ab")]
+    for length in range(1, 6):
+        for trace in itertools.product(range(4), repeat=length):
+            sets = [letters[v] for v in trace]
+            assert holds(f, sets) == dfa.accepts(sets), (text, trace)

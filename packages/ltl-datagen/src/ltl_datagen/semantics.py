@@ -55,13 +55,21 @@ def _holds(f: Formula, w: tuple[frozenset[str], ...], i: int) -> bool:
         return any(_holds(c[0], w, j) for j in range(i, n))
     if op == "G":
         return all(_holds(c[0], w, j) for j in range(i, n))
-    if op in ("U", "M"):
-        # f U g: g at some j >= i, f at every k in [i, j). f M g = g U (f & g).
+    if op == "U":
+        # f U g: g at some j >= i, f at every k in [i, j)
         for j in range(i, n):
-            if _holds(c[1], w, j) and (op == "U" or _holds(c[0], w, j)):
+            if _holds(c[1], w, j):
                 return True
             if not _holds(c[0], w, j):
                 return False
+        return False
+    if op == "M":
+        # f M g = g U (f & g): f & g at some j >= i, g at every k in [i, j)
+        for j in range(i, n):
+            if not _holds(c[1], w, j):
+                return False
+            if _holds(c[0], w, j):
+                return True
         return False
     if op in ("R", "W"):
         # f R g = !(!f U !g);  f W g = (f U g) | G f.
