@@ -25,7 +25,7 @@ from ltl_envs.errors import (
     CorpusDomainError,
     FormulaTransformError,
 )
-from ltl_envs.solvability import craft_solvable
+from ltl_envs.solvability import candidate_maps, craft_solvable
 
 
 def _trace_sets(valuations):
@@ -315,10 +315,14 @@ def test_solvability_entry_point_is_discoverable_and_deterministic():
     f = parse("F (gold & F workbench)", CRAFT)
     assert check(f, horizon=15, n_maps=4, seed=0) is True
     assert check(parse("G gem & G !gem", CRAFT), horizon=15, n_maps=4, seed=0) is False
-    g = parse("G gem", CRAFT)
-    assert {check(g, horizon=15, n_maps=2, seed=s) for s in range(3)} == {
-        check(g, horizon=15, n_maps=2, seed=s) for s in range(3)
-    }
+    # the maps are a pure function of the seed, and differ between seeds
+    maps = [[(m.objects.tolist(), m.robot, m.direction) for m in candidate_maps(3, s)]
+            for s in (0, 0, 1)]
+    assert maps[0] == maps[1] != maps[2]
+    # operators closer-until cannot rewrite as typed are put in core form first
+    typed = "F gold & G(gold -> F workbench)"
+    assert check(typed, horizon=15, n_maps=4, seed=0) is True
+    assert check("(gold M gem) & G !gold", horizon=15, n_maps=4, seed=0) is False
 
 
 def test_compiled_transformed_dfa_matches_oracle_on_random_traces():

@@ -37,12 +37,15 @@ def candidate_maps(n_maps: int, seed: int) -> list[W.CraftMap]:
 
 
 def craft_solvable(formula: Formula | str, *, horizon: int, n_maps: int, seed: int) -> bool:
-    """Whether the raw ``formula`` (closer-until applied here) is solvable on one of ``n_maps``
-    random maps (a pure function of ``seed``) within ``horizon`` steps.
+    """Whether the raw ``formula`` (any Spot operators; core form and closer-until applied here)
+    is solvable on one of ``n_maps`` random maps (a pure function of ``seed``) within ``horizon``
+    steps.
 
     Raises :class:`~ltl_datagen.errors.AutomatonTooLarge` when the search is over its memory
     cap (see the module docstring).
     """
     f = parse(formula, CRAFT) if isinstance(formula, str) else formula
-    dfa = compile_craft(closer_until(f))
+    # closer-until needs operands of one polarity (-> <-> xor R W M X[!] have none as typed);
+    # a formula already in core operators is returned as is
+    dfa = compile_craft(closer_until(f.to_core()))
     return planner.solvable(candidate_maps(n_maps, seed), dfa, horizon, formula=str(f))
