@@ -31,10 +31,16 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from ltl_datagen.formula import ARITY, CORE_OPERATORS, OPERATORS
+
 from .errors import UnsupportedOperatorError
 
-#: Operators the model has sub-networks for: exactly those the formula generator produces.
-OPERATOR_ARITY: dict[str, int] = {"!": 1, "X": 1, "F": 1, "G": 1, "&": 2, "|": 2, "U": 2}
+#: Operators the model has sub-networks for: exactly those the formula generator produces
+#: (ltl_datagen's CORE_OPERATORS), unary first. The order fixes the sub-networks' order in a
+#: checkpoint: ! X F G & | U.
+OPERATOR_ARITY: dict[str, int] = {
+    op: ARITY[op] for op in sorted(CORE_OPERATORS, key=lambda op: (ARITY[op], OPERATORS.index(op)))
+}
 
 
 class GRUGates(torch.autograd.Function):
