@@ -59,6 +59,8 @@ class Run:
     env_steps: int
     mix: str = ""
     """A corpus whose train split joins training (A2CConfig.train_mix), or none."""
+    rename: bool = False
+    """Symbol: propositions renamed per training episode (A2CConfig.rename)."""
 
     @property
     def domain(self) -> str:
@@ -76,6 +78,8 @@ SYMBOL_RUNS = [
     Run("ours-s1", "symbol", "ours", 1, STEPS),
     Run("no-language-s1", "symbol", "no-language", 1, STEPS),
     Run("ours-s2", "symbol", "ours", 2, STEPS),
+    # the proposition-renaming augmentation, measured against ours-s1/s2 at equal env steps
+    Run("ours-rename-s1", "symbol", "ours", 1, STEPS, rename=True),
     Run("ours-s3", "symbol", "ours", 3, STEPS),
     Run("no-structure-s1", "symbol", "no-structure", 1, STEPS),
     Run("no-time-s1", "symbol", "no-time", 1, STEPS),
@@ -148,7 +152,8 @@ def train_command(run: Run) -> list[str]:
     return ["ltl-agent", "train", corpus, "--out", str(out), "--model", run.model,
             "--seed", str(run.seed), "--total-env-steps", str(run.env_steps), "--no-progress",
             "--set", "threads=1",
-            *(["--set", f"train_mix={corpus_path(run.mix).relative_to(ROOT)}"] if run.mix else [])]
+            *(["--set", f"train_mix={corpus_path(run.mix).relative_to(ROOT)}"] if run.mix else []),
+            *(["--set", "rename=true"] if run.rename else [])]
 
 
 def needs_eval(run: Run, results: str) -> bool:

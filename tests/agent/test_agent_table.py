@@ -117,3 +117,9 @@ def test_a_run_with_a_training_mix_gets_its_own_row(base_run, tmp_path):
     assert result.exit_code == 0, result.output
     rows = [line for line in result.output.splitlines() if line.startswith("| ours |")]
     assert len(rows) == 2 and "+ easy.parquet" in rows[1] and "0.750" in rows[1]
+    renamed = _variant(base_run, tmp_path, "r1", "ours", 1, {"test-in": 0.5, "test-1-10": 0.125})
+    config = json.loads((renamed / "config.json").read_text())
+    (renamed / "config.json").write_text(json.dumps({**config, "rename": True}))
+    result = CliRunner().invoke(main, ["table", str(plain), str(renamed)])
+    rows = [line for line in result.output.splitlines() if line.startswith("| ours |")]
+    assert len(rows) == 2 and ", renamed |" in rows[1] and "0.125" in rows[1]

@@ -275,3 +275,31 @@ def test_a_training_mix_adds_train_formulas_and_keeps_the_test_splits(symbol_cor
               progress=False, log=lambda m: None)
     with pytest.raises(CorpusError, match=r"training mix .* a craft corpus"):
         with_extra_training(main, read_corpus(craft_corpus))
+
+
+def test_rename_trains_on_renamed_episodes_and_is_refused_for_craft(symbol_corpus, craft_corpus,
+                                                                     tmp_path, monkeypatch):
+    """rename=True: the training env renames propositions per episode (a different stream of
+    episodes than without it), periodic evaluation does not; Craft refuses it in one line."""
+    import ltl_agent.train as tr
+    from ltl_agent.envs import make_env
+
+    made = []
+
+    def spy(*args, **kwargs):
+        env = make_env(*args, **kwargs)
+        made.append((args[1], getattr(env, "rename_propositions", None)))
+        return env
+
+    monkeypatch.setattr(tr, "make_env", spy)
+    cfg = dict(total_env_steps=64 * 15 * 2, checkpoint_interval=2)
+    plain = train(symbol_corpus, tmp_path / "plain", _config(**cfg), progress=False,
+                  log=lambda m: None)
+    renamed = train(symbol_corpus, tmp_path / "renamed", _config(rename=True, **cfg),
+                    progress=False, log=lambda m: None)
+    assert made == [("train", False), ("train", True)]
+    assert load_checkpoint(renamed).config.rename is True
+    assert _rows(plain / "train.csv") != _rows(renamed / "train.csv")
+    with pytest.raises(ConfigError, match=r"rename is a Symbol augmentation.*craft corpus"):
+        train(craft_corpus, tmp_path / "craft", _config(rename=True), progress=False,
+              log=lambda m: None)

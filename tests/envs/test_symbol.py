@@ -231,3 +231,74 @@ def test_bad_actions_are_clear_errors(symbol_corpus):
 
 def test_errors_are_value_errors():
     assert issubclass(ltl_envs.LtlEnvsError, ValueError)
+
+
+def _renamed(f, names):
+    """``f`` with each proposition p replaced by ``names[p]`` (the textbook way, node by node)."""
+    from ltl_datagen.formula import Formula
+
+    if f.is_ap:
+        return Formula("ap", (), names[f.name])
+    return Formula(f.op, tuple(_renamed(c, names) for c in f.children))
+
+
+def test_renamed_episodes_show_a_permuted_formula_whose_oracle_agrees(symbol_corpus):
+    """rename_propositions: the observed tree is the formula with its propositions renamed by the
+    episode's permutation (structure unchanged), and rewards and success are those of that
+    renamed formula on the emitted trace (textbook evaluator); seeded, the permutations replay."""
+    n = 32
+    env = SymbolVectorEnv(symbol_corpus, "train", n, seed=11, rename_propositions=True)
+    plain = SymbolVectorEnv(symbol_corpus, "train", n, seed=11)
+    corpus = read_corpus(symbol_corpus)
+    by_id = {r.id: r for r in corpus.records("train")}
+    props = SYMBOL.propositions
+    obs, _ = env.reset()
+    pobs, _ = plain.reset()
+    rng = np.random.default_rng(3)
+    traces = [[] for _ in range(n)]
+    rewards = [[] for _ in range(n)]
+    seen_perms, episodes, successes = set(), 0, 0
+    while episodes < 600:
+        for key in ("formula_children", "formula_mask"):
+            np.testing.assert_array_equal(obs[key], pobs[key])  # same formulas, same shapes
+        kind_of = {env.vocabulary[p]: j for j, p in enumerate(props)}
+        for i in range(n):
+            perm = env.perm[i]
+            shown = [kind_of.get(int(k)) for k in obs["formula_kinds"][i]]
+            for k, s in zip(pobs["formula_kinds"][i], shown):
+                j = kind_of.get(int(k))
+                assert (s is None) if j is None else s == perm[j]
+            seen_perms.add(tuple(perm))
+        actions = (rng.random((n, 5)) < rng.choice([0.15, 0.5, 0.85])).astype(np.int8)
+        ids = env.bank.ids[env.f].copy()
+        perms = env.perm.copy()
+        obs, r, term, _, info = env.step(actions)
+        # the plain env, fed the actions renamed back, lives the same episodes
+        pobs, pr, pterm, _, _ = plain.step(np.take_along_axis(actions, perms, axis=1))
+        np.testing.assert_array_equal(r, pr)
+        np.testing.assert_array_equal(term, pterm)
+        for i in range(n):
+            traces[i].append({p for p, b in zip(props, actions[i]) if b})
+            rewards[i].append(float(r[i]))
+            if term[i]:
+                rec = by_id[int(ids[i])]
+                names = {p: props[perms[i][j]] for j, p in enumerate(props)}
+                shown_formula = _renamed(rec.formula, names)
+                back = {v: k for k, v in names.items()}
+                original_trace = [{back[p] for p in v} for v in traces[i]]
+                want, outcome = _expected_rewards(rec.formula, original_trace, 15, 0.8, rec.dfa)
+                np.testing.assert_allclose(rewards[i], want, rtol=1e-6)
+                assert bool(info["success"][i]) == (outcome == "success")
+                if outcome != "violation":
+                    assert bool(info["success"][i]) == holds(shown_formula, traces[i])
+                successes += outcome == "success"
+                traces[i], rewards[i] = [], []
+                episodes += 1
+    assert len(seen_perms) > 60 and successes > 0  # 5! = 120 permutations, drawn per episode
+    again = SymbolVectorEnv(symbol_corpus, "train", n, seed=11, rename_propositions=True)
+    again.reset()
+    first = SymbolVectorEnv(symbol_corpus, "train", n, seed=11, rename_propositions=True)
+    first.reset()
+    np.testing.assert_array_equal(again.perm, first.perm)
+    with pytest.raises(LtlEnvsError, match="rename_propositions must be True or False"):
+        SymbolVectorEnv(symbol_corpus, "train", 1, rename_propositions="yes")

@@ -99,6 +99,10 @@ class A2CConfig:
     slower (the tree runs many small ops), from 1,024 envs on up to 1.4x faster. Use 1 per run
     when several runs share the cores: oversubscribed, they slow down several-fold."""
     selection: str = "uniform"
+    rename: bool = False
+    """Symbol: show each training episode's formula with its propositions renamed by a random
+    permutation (the env renames the actions back for the DFA), so 10,000 formulas train like
+    up to 1.2 million with the same skeletons; evaluation never renames."""
     train_mix: str = ""
     """A second corpus whose train split joins the training formulas (e.g. formulas the hardness
     filter rejects: ``ltl-datagen make --allow-constant --max-accept-ratio 1``); test splits stay

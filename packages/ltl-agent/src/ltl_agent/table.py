@@ -104,6 +104,8 @@ def model_and_corpus(
                       or results.get("corpus", "?"))).name
     if config.get("train_mix"):  # trained on more formulas: its own row
         corpus = f"{corpus} + {Path(str(config['train_mix'])).name}"
+    if config.get("rename"):  # trained on renamed episodes: its own row
+        corpus = f"{corpus}, renamed"
     return model, corpus
 
 

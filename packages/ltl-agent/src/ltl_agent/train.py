@@ -30,7 +30,7 @@ from ltl_datagen.corpus import read_corpus, with_extra_training
 from .checkpoint import load_checkpoint, restore_optimizer, save_checkpoint
 from .config import A2CConfig
 from .curriculum import Curriculum
-from .envs import check_corpus, make_env
+from .envs import check_corpus, corpus_domain, make_env
 from .errors import CheckpointError, ConfigError
 from .evaluate import _to_env, evaluate
 from .metrics import MetricsLog
@@ -149,8 +149,16 @@ def train(
         log(f"training mix {config.train_mix}: {counts['added']} formulas added to train "
             f"({counts['dropped_in_train']} already there, {counts['dropped_held_out']} in a "
             "held-out test split)")
+    extra_env: dict[str, Any] = {}
+    if config.rename:
+        if corpus_domain(corpus) != "symbol":
+            raise ConfigError(
+                f"rename is a Symbol augmentation (its propositions are interchangeable); "
+                f"{corpus_path} is a {corpus_domain(corpus)} corpus"
+            )
+        extra_env["rename_propositions"] = True
     env = make_env(corpus, "train", config.num_envs, model=config.model, seed=config.seed,
-                   selection=config.selection)
+                   selection=config.selection, **extra_env)
     spec = EnvSpec.from_env(env)
     config = config.resolved(spec.domain)
     config.extra.setdefault("corpus", str(Path(corpus_path).resolve()))

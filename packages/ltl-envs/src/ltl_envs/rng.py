@@ -21,6 +21,8 @@ STREAM_MAP = 2
 STREAM_MAP_CANDIDATE = 3
 #: Evaluation maps (``novel_maps=True``): a stream disjoint from training's candidates.
 STREAM_NOVEL_MAP_CANDIDATE = 4
+#: Symbol's proposition renaming (``rename_propositions=True``), one permutation per episode.
+STREAM_RENAME = 5
 
 
 def mix64(x: np.ndarray) -> np.ndarray:
