@@ -156,3 +156,50 @@ def test_a_progression_run_prints_what_remains_after_each_step(symbol_corpus, tm
             mine = count_table(compile_formula(expected, props), left, len(props))[left][0]
             theirs = count_table(compile_formula(shown, props), left, len(props))[left][0]
             assert mine == theirs, (t, expected, shown)
+
+
+def test_show_writes_the_agent_beside_the_planner_on_one_novel_map(craft_run, craft_corpus,
+                                                                    symbol_run, symbol_corpus,
+                                                                    tmp_path):
+    """ltl-agent show: both episodes start on the same map (identical left and right halves of
+    the first frame below the captions), the planner's succeeds in exactly the shortest number of
+    steps, the GIF has one frame per step of the longer episode; errors are one line."""
+    import numpy as np
+    from PIL import Image
+
+    from ltl_agent.show import CAPTION, GAP, side_by_side
+    from ltl_datagen import read_corpus
+
+    corpus = read_corpus(craft_corpus)
+    fid = int(corpus.record(corpus.split_indices("test-in")[0]).id)
+    shown = side_by_side(craft_run, craft_corpus, fid, seed=4)
+    assert shown.split == "test-in" and shown.formula == "F gold"
+    assert shown.planner is not None and shown.planner.result == "success"
+    assert shown.planner.steps == shown.shortest > 0
+    assert len(shown.frames) == max(shown.agent.steps, shown.planner.steps) + 1
+    first = shown.frames[0]
+    w = (first.shape[1] - GAP) // 2
+    np.testing.assert_array_equal(first[CAPTION:, :w], first[CAPTION:, w + GAP:])
+    other = side_by_side(craft_run, craft_corpus, fid, seed=5)
+    assert not np.array_equal(other.frames[0][CAPTION:, :w], first[CAPTION:, :w])  # new map
+
+    out = tmp_path / "episode.gif"
+    args = ["show", str(craft_run), str(craft_corpus), "--formula", str(fid), "--seed", "4",
+            "--out", str(out)]
+    result = CliRunner().invoke(main, args)
+    assert result.exit_code == 0, result.output
+    assert f"formula {fid} (test-in): F gold" in result.output
+    assert f"planner success in {shown.shortest} steps" in result.output
+    with Image.open(out) as gif:
+        assert gif.n_frames == len(shown.frames)
+    again = CliRunner().invoke(main, args)
+    assert again.exit_code != 0 and "exists; pass --force" in again.output
+    for bad, message in [
+        (["show", str(symbol_run), str(symbol_corpus), "--formula", "0", "--out",
+          str(tmp_path / "s.gif")], "show draws Craft episodes"),
+        (["show", str(craft_run), str(craft_corpus), "--formula", "999", "--out",
+          str(tmp_path / "n.gif")], "has no row with id 999"),
+    ]:
+        result = CliRunner().invoke(main, bad)
+        assert result.exit_code == 1 and message in result.output, result.output
+        assert "Traceback" not in result.output

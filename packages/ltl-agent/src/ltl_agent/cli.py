@@ -247,6 +247,34 @@ def run_cmd(run, formula, seed, horizon, map_seed) -> None:
 
 
 @main.command()
+@click.argument("run", type=click.Path())
+@click.argument("corpus", type=click.Path(dir_okay=False))
+@click.option("--formula", "formula_id", type=int, required=True, help="Corpus row id.")
+@click.option("--split", default=None, help="Split holding the formula (default: found by id).")
+@click.option("--seed", type=click.IntRange(0, 2**64 - 1), default=0, show_default=True,
+              help="Evaluation seed: which novel maps (never a training map) and which of them.")
+@click.option("--out", required=True, metavar="PATH",
+              help="A .gif file, or a folder for one PNG per step (a path ending in '/' or "
+                   "without a suffix).")
+@click.option("--force", is_flag=True, help="Replace an existing --out (as ltl-envs show).")
+def show(run, corpus, formula_id, split, seed, out, force) -> None:
+    """Craft: RUN's episode of formula ID beside the exact planner's, on the same novel map."""
+    from PIL import Image
+
+    from ltl_envs.frames import output_target, write_images
+
+    from .show import side_by_side
+
+    target, as_gif = output_target(out, force)
+    shown = _run(side_by_side, run, corpus, formula_id, split=split, seed=seed)
+    _run(write_images, target, as_gif, [Image.fromarray(f) for f in shown.frames])
+    planner = (f"planner {shown.planner}" if shown.planner is not None
+               else "planner: no tried map solves it")
+    click.echo(f"formula {formula_id} ({shown.split}): {shown.formula}")
+    click.echo(f"agent {shown.agent}; {planner}; {len(shown.frames)} frames -> {target}")
+
+
+@main.command()
 @click.argument("runs", nargs=-1, required=True, type=click.Path(file_okay=False))
 @click.option("--out", type=click.Path(dir_okay=False), default="curves.png", show_default=True)
 @click.option("--split", "splits", multiple=True, help="Only these splits.")

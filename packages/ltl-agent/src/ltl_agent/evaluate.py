@@ -86,9 +86,8 @@ def evaluate_split(
     start = np.ones(n, dtype=bool)
     t = np.zeros(n, dtype=np.int64)
     while done_count < target:
-        logits, _, state = agent(obs, state, start)
-        action = agent.distribution(logits).mode()
-        obs, reward, term, trunc, info = env.step(_to_env(action, agent.spec))
+        action, state = greedy_action(agent, obs, state, start)
+        obs, reward, term, trunc, info = env.step(action)
         t += 1
         first_accept = np.where((first_accept < 0) & (reward >= 0.99), t, first_accept)
         done = np.asarray(term) | np.asarray(trunc)
@@ -143,6 +142,13 @@ def evaluate(
         for seed in seeds
         for s in splits
     ]
+
+
+def greedy_action(agent: Agent, obs: Any, state: Any, start: np.ndarray) -> tuple[np.ndarray, Any]:
+    """The deterministic policy's actions (the distribution's mode) as the env takes them, and
+    the agent's next recurrent state: what every evaluation and demonstration steps with."""
+    logits, _, state = agent(obs, state, start)
+    return _to_env(agent.distribution(logits).mode(), agent.spec), state
 
 
 def _to_env(action: torch.Tensor, spec: EnvSpec) -> np.ndarray:

@@ -25,7 +25,7 @@ from ltl_datagen.formula import Formula, parse
 from .checkpoint import load_checkpoint
 from .envs import make_env
 from .errors import DomainMismatchError, LtlAgentError
-from .evaluate import _to_env
+from .evaluate import greedy_action
 from .models import Agent, EnvSpec
 
 _SPLIT = "run"
@@ -144,8 +144,7 @@ def _episode(
     agent.eval()
     state, start, steps = None, np.ones(1, dtype=bool), []
     for t in range(1, env.horizon + 1):
-        logits, _, state = agent(obs, state, start)
-        action = _to_env(agent.distribution(logits).mode(), agent.spec)
+        action, state = greedy_action(agent, obs, state, start)
         obs, reward, terminated, truncated, info = env.step(action)
         v = int(info["valuation"][0])
         where: dict[str, Any] = {}
