@@ -232,7 +232,7 @@ def test_craft_agent_uses_a_cnn_and_two_gru_layers(craft_corpus, tmp_path, monke
 
     monkeypatch.setattr(ev, "make_env", spy)
     evaluate(agent, corpus, ["test-in"], seeds=(0, 7), num_envs=4)
-    assert made and all(k["novel_maps"] is True for k in made)
+    assert made and all(k["novel_maps"] is True and k["map_pool"] == 1 for k in made)
     assert {k["map_seed"] for k in made} == {0, 7}
     # the CNN sees the grid: blanking it changes the policy
     env = make_env(corpus, "train", 2, seed=0)

@@ -63,8 +63,10 @@ def evaluate_split(
     # an agent from elsewhere (scripts/sb3_baseline.py wraps SB3) has no config: the static view
     model = getattr(getattr(agent, "config", None), "model", "ours")
     # Craft: maps never used in training (a candidate stream disjoint from training's), a new
-    # set per evaluation seed
-    maps = {"novel_maps": True, "map_seed": seed} if corpus_domain(corpus) == "craft" else {}
+    # set per evaluation seed; one episode per formula needs one solvable map, not a pool of 16
+    # (each costs the planner a search)
+    maps = ({"novel_maps": True, "map_seed": seed, "map_pool": 1}
+            if corpus_domain(corpus) == "craft" else {})
     probe = make_env(corpus, split, 1, model=model, seed=seed, selection="sequential", **maps)
     agent.spec.check_compatible(EnvSpec.from_env(probe))
     n_formulas = probe.num_formulas
