@@ -14,7 +14,7 @@ passes the stop on and waits) and Ctrl-C in its terminal (which the trainings re
 the end it prints ``ltl-agent table``.
 
 Corpora go to ``corpora/``, runs to ``results/<domain>/<name>/``, the processes' output to
-``logs/<name>.log``.
+``logs/<domain>-<name>.log``.
 """
 
 from __future__ import annotations
@@ -212,7 +212,7 @@ def main() -> None:
             print("$", " ".join(cmd), flush=True)
             if args.dry_run:
                 continue
-            log = (LOGS / f"{run.name}.log").open("a")
+            log = (LOGS / f"{run.domain}-{run.name}.log").open("a")
             running[run.name] = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT,
                                                  env=env, cwd=ROOT)
         if stopping:
