@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import csv
 import json
 import shutil
 
@@ -31,13 +32,28 @@ def test_train_eval_plot_round_trip(symbol_corpus, tmp_path):
     ])
     assert r.exit_code == 0, r.output
     assert "SPS" in r.output and "train success" in r.output and "eval update 2" in r.output
-    r = CliRunner().invoke(main, ["eval", str(run), str(symbol_corpus), "--seeds", "0,1"])
+    per = tmp_path / "episodes.csv"
+    r = CliRunner().invoke(main, ["eval", str(run), str(symbol_corpus), "--seeds", "0,1",
+                                  "--per-formula", str(per)])
     assert r.exit_code == 0, r.output
     payload = json.loads((run / "eval.json").read_text())
     assert payload["model"] == "no-time"
     assert {(x["split"], x["seed"]) for x in payload["results"]} == {
         (s, seed) for s in ("test-in", "test-1-10") for seed in (0, 1)
     }
+    assert all("episodes" not in x for x in payload["results"])
+    # one row per episode, in split order, agreeing with the aggregate
+    from ltl_datagen import read_corpus
+
+    corpus = read_corpus(symbol_corpus)
+    with per.open() as f:
+        rows = list(csv.DictReader(f))
+    for x in payload["results"]:
+        mine = [row for row in rows if (row["split"], int(row["seed"])) == (x["split"], x["seed"])]
+        ids = [int(corpus.record(i).id) for i in corpus.split_indices(x["split"])]
+        assert [int(row["formula_id"]) for row in mine] == ids
+        assert sum(int(row["success"]) for row in mine) == x["successes"]
+        assert all(int(row["steps"]) >= 1 for row in mine if row["success"] == "1")
     out = tmp_path / "curves.png"
     twin = tmp_path / "other" / "run"  # same folder name: both lines must stay
     shutil.copytree(run, twin)

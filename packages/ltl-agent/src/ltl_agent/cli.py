@@ -182,7 +182,10 @@ def _interruptible(fn, *args, **kwargs) -> None:
               help="Per split; 0 = every formula.")
 @click.option("--json-out", type=click.Path(dir_okay=False),
               help="Where to write the results (default: eval.json next to the checkpoint).")
-def eval_cmd(run, corpus, seeds, splits, num_envs, max_formulas, json_out) -> None:
+@click.option("--per-formula", type=click.Path(dir_okay=False), default=None,
+              help="Also write one CSV row per episode: split, seed, formula_id, success, steps "
+                   "(to the first accepting state, -1 if never), shortest (Craft's plan).")
+def eval_cmd(run, corpus, seeds, splits, num_envs, max_formulas, json_out, per_formula) -> None:
     """Success rate (95% Wilson CI) per split of the deterministic policy of RUN on CORPUS."""
 
     from ltl_datagen.corpus import read_corpus
@@ -195,6 +198,8 @@ def eval_cmd(run, corpus, seeds, splits, num_envs, max_formulas, json_out) -> No
     path = Path(json_out) if json_out else checkpoint_path(run).parent / "eval.json"
     ckpt = _run(load_checkpoint, run)
     _run(check_writable, path)  # before minutes of evaluation, not after
+    if per_formula:
+        _run(check_writable, Path(per_formula))
     ckpt.config.configure_torch()
     agent = _run(ckpt.agent)
     data = _run(read_corpus, corpus)
@@ -221,6 +226,15 @@ def eval_cmd(run, corpus, seeds, splits, num_envs, max_formulas, json_out) -> No
                "results": [r.to_dict() for r in results]}
     _run(atomic_write_text, path, json.dumps(payload, indent=2) + "\n")
     click.echo(f"wrote {path}")
+    if per_formula:
+        lines = ["split,seed,formula_id,success,steps,shortest"]
+        for r in results:
+            e = r.episodes
+            lines += [f"{r.split},{r.seed},{i},{int(ok)},{st},{sh}" for i, ok, st, sh in
+                      zip(e.ids.tolist(), e.success.tolist(), e.steps.tolist(),
+                          e.shortest.tolist())]
+        _run(atomic_write_text, Path(per_formula), "\n".join(lines) + "\n")
+        click.echo(f"wrote {per_formula}")
 
 
 @main.command("run")

@@ -8,7 +8,7 @@ inside [0, 1] and behaves at rates near 0 or 1, where the normal approximation d
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass, field, fields
 from typing import Any
 
 import numpy as np
@@ -34,9 +34,22 @@ class SplitResult:
     """Mean step at which successful episodes first reached an accepting DFA state."""
     optimality_gap: float | None = None
     """Craft: mean (first accepting step - exact planner's shortest solution) over successes."""
+    episodes: Episodes | None = field(default=None, repr=False, compare=False)
+    """Per formula, in split order (``ltl-agent eval --per-formula``); not in :meth:`to_dict`."""
 
     def to_dict(self) -> dict[str, Any]:
-        return asdict(self)
+        return {f.name: getattr(self, f.name) for f in fields(self) if f.name != "episodes"}
+
+
+@dataclass(frozen=True)
+class Episodes:
+    """One evaluation episode per formula: corpus row ``ids``, ``success``, ``steps`` to the
+    first accepting state (-1 if never), Craft's ``shortest`` plan (-1: none or Symbol)."""
+
+    ids: np.ndarray
+    success: np.ndarray
+    steps: np.ndarray
+    shortest: np.ndarray
 
 
 def wilson_interval(successes: int, n: int, z: float = 1.959964) -> tuple[float, float]:
@@ -120,7 +133,8 @@ def evaluate_split(
     if (shortest >= 0).any() and k:
         ok = success & (shortest >= 0)
         gap = float((steps[ok] - shortest[ok]).mean()) if ok.any() else None
-    return SplitResult(split, seed, target, k, k / target, lo, hi, mean_steps, gap)
+    episodes = Episodes(ids[:target].copy(), success, steps, shortest)
+    return SplitResult(split, seed, target, k, k / target, lo, hi, mean_steps, gap, episodes)
 
 
 def evaluate(
