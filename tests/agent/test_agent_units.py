@@ -228,7 +228,8 @@ class _ScriptedEnv:
 class _FixedAgent:
     """Always action 0; what evaluate_split asks of an agent, nothing more."""
 
-    spec = SimpleNamespace(check_compatible=lambda other: None, action="categorical")
+    spec = SimpleNamespace(check_compatible=lambda other: None, action="categorical",
+                           domain="craft")
     training = True
 
     def eval(self) -> None:
@@ -247,8 +248,13 @@ class _FixedAgent:
 def test_mean_steps_and_optimality_gap_by_hand(monkeypatch):
     # (episode length, first accepting step, success, planner's shortest)
     episodes = [(15, 2, True, 1), (15, 4, True, 4), (3, 0, False, 2), (15, 9, True, 5)]
-    monkeypatch.setattr(evaluate_module, "make_env",
-                        lambda corpus, split, n, **kw: _ScriptedEnv(episodes, n))
+    made = []
+
+    def make(corpus, split, n, **kw):
+        made.append(kw)
+        return _ScriptedEnv(episodes, n)
+
+    monkeypatch.setattr(evaluate_module, "make_env", make)
     monkeypatch.setattr(evaluate_module.EnvSpec, "from_env", staticmethod(lambda env: None))
     corpus = SimpleNamespace(column=lambda name: np.arange(4), split_indices=lambda s: np.arange(4))
     for n in (1, 2, 4):
@@ -259,6 +265,8 @@ def test_mean_steps_and_optimality_gap_by_hand(monkeypatch):
         assert (r.ci_low, r.ci_high) == wilson_interval(3, 4)
     r = evaluate_split(_FixedAgent(), corpus, "test-in", num_envs=4, max_formulas=2)
     assert (r.formulas, r.successes, r.mean_steps, r.optimality_gap) == (2, 2, 3.0, 0.5)
+    assert r.episodes.success.tolist() == [True, True]  # per formula, in split order
+    assert all(k["novel_maps"] and k["map_seed"] == 0 for k in made)  # a Craft agent
 
 
 # ---------------------------------------------------------------------------- CSV logs

@@ -16,7 +16,7 @@ import torch
 
 from ltl_datagen.corpus import Corpus
 
-from .envs import check_corpus, corpus_domain, make_env
+from .envs import check_corpus, make_env
 from .errors import LtlAgentError
 from .models import Agent, EnvSpec
 
@@ -79,7 +79,7 @@ def evaluate_split(
     # set per evaluation seed; one episode per formula needs one solvable map, not a pool of 16
     # (each costs the planner a search)
     maps = ({"novel_maps": True, "map_seed": seed, "map_pool": 1}
-            if corpus_domain(corpus) == "craft" else {})
+            if agent.spec.domain == "craft" else {})
     probe = make_env(corpus, split, 1, model=model, seed=seed, selection="sequential", **maps)
     agent.spec.check_compatible(EnvSpec.from_env(probe))
     n_formulas = probe.num_formulas
