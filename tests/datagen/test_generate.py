@@ -404,3 +404,30 @@ def test_splits_are_written_in_a_seeded_random_order_with_test_in_pointing_at_it
             assert by_id[r["source_id"]]["split"] == "train"
             assert by_id[r["source_id"]]["formula"] == r["formula"]
     assert out == shuffle_splits(rows, seed=4) and out != shuffle_splits(rows, seed=5)
+
+
+def test_train_per_skeleton_caps_repeated_skeletons_in_train_only(tmp_path):
+    """train_per_skeleton=1: every training formula has its own skeleton (without the cap the same
+    seed repeats some), the drops are counted, the corpus is the same for any -j, test splits
+    still avoid train's skeletons, and the default leaves the fingerprint as before the option."""
+    from collections import Counter
+
+    base = dict(n_train=40, n_test=4, seed=5, batch_size=2048, test_sizes=((1, 10),))
+    make_corpus(GenerationConfig(**base), tmp_path / "plain.parquet", jobs=1)
+    plain = read_corpus(tmp_path / "plain.parquet")
+    train_skeletons = Counter(r.formula.skeleton() for r in plain.records("train"))
+    assert max(train_skeletons.values()) > 1  # the cap has something to do
+    capped_cfg = GenerationConfig(**base, train_per_skeleton=1)
+    make_corpus(capped_cfg, tmp_path / "one.parquet", jobs=1)
+    make_corpus(capped_cfg, tmp_path / "two.parquet", jobs=2)
+    assert _rows(tmp_path / "one.parquet").equals(_rows(tmp_path / "two.parquet"))
+    capped = read_corpus(tmp_path / "one.parquet")
+    skeletons = [r.formula.skeleton() for r in capped.records("train")]
+    assert len(skeletons) == 40 and len(set(skeletons)) == 40
+    counters = capped.meta["stats"]["splits"]["train"]["counters"]
+    assert counters["dropped: skeleton at its training cap"] > 0
+    assert capped.meta["params"]["train_per_skeleton"] == 1
+    assert not {r.formula.skeleton() for r in capped.records("test-1-10")} & set(skeletons)
+    assert "train_per_skeleton" not in GenerationConfig(**base).to_dict()
+    with pytest.raises(LtlDatagenError, match="train per skeleton must be a non-negative"):
+        GenerationConfig(**base, train_per_skeleton=-1)

@@ -139,6 +139,13 @@ def main() -> None:
     "craft).",
 )
 @click.option(
+    "--train-per-skeleton",
+    type=click.IntRange(min=0),
+    default=0,
+    show_default=True,
+    help="At most this many training formulas per skeleton (propositions blanked); 0: no limit.",
+)
+@click.option(
     "--diversity-samples",
     type=click.IntRange(min=1),
     default=100,
@@ -203,6 +210,7 @@ def make(
     reject_constant,
     reject_two_piece,
     blind_cap,
+    train_per_skeleton,
     diversity_samples,
     max_overlap,
     mutation_tries,
@@ -255,6 +263,7 @@ def make(
         craft_maps=craft_maps,
         solvability=solvability,
         blind_cap=_blind_cap(blind_cap, domain),
+        train_per_skeleton=train_per_skeleton,
     )
     if n_train % 2:
         click.echo(

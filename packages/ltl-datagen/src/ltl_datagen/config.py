@@ -68,6 +68,11 @@ class GenerationConfig:
     #: (:func:`~.generate._task_stream`); also the most tasks in flight at once. Part of the
     #: options because the corpus depends on it; workers beyond ``cap_lag + 1`` would idle.
     cap_lag: int = 16
+    #: At most this many training formulas per skeleton (the formula with its propositions
+    #: blanked); 0: no limit. Why: the out-of-domain splits are new skeletons, and what training
+    #: lacks for them is skeleton diversity (README: 10,000 default training formulas hold 2,925
+    #: skeletons).
+    train_per_skeleton: int = 0
 
     def __post_init__(self) -> None:
         if self.size_prior not in ("uniform", "trees"):
@@ -92,11 +97,18 @@ class GenerationConfig:
         _check_feasible(self.hardness, get_domain(self.domain))
         if not isinstance(self.cap_lag, int) or self.cap_lag < 0:
             raise LtlDatagenError(f"cap lag must be a non-negative integer, not {self.cap_lag!r}")
+        if not isinstance(self.train_per_skeleton, int) or self.train_per_skeleton < 0:
+            raise LtlDatagenError(
+                "train per skeleton must be a non-negative integer, not "
+                f"{self.train_per_skeleton!r}"
+            )
         if self.blind_cap is not None and not 0 < self.blind_cap <= 1:  # also refuses nan
             raise LtlDatagenError(f"blind cap must be in (0, 1], not {self.blind_cap}")
 
     def to_dict(self) -> dict[str, Any]:
         d = asdict(self)
+        if not d["train_per_skeleton"]:  # added later: absent at its default, so that the
+            del d["train_per_skeleton"]  # fingerprints of earlier runs stay valid for --resume
         d["train_sizes"] = list(self.train_sizes)
         d["test_sizes"] = [list(r) for r in self.test_sizes]
         return d

@@ -394,6 +394,8 @@ def generate_split(
             pool, config, spec, index, store, train, frozenset(excluded_skeletons),
             (lambda: no_probes) if cap is None else cap.saturated,
         )
+        per_skeleton = config.train_per_skeleton if spec.name == "train" else 0
+        skeletons: Counter = Counter()
         for result, cached in stream:
             tasks += 1
             if not cached:
@@ -415,6 +417,12 @@ def generate_split(
                     continue
                 room = spec.target - len(rows)
                 members = members[:room]
+                if per_skeleton and any(
+                    skeletons[k] + c > per_skeleton
+                    for k, c in Counter(m["skeleton"] for m in members).items()
+                ):
+                    stats["dropped: skeleton at its training cap"] += len(members)
+                    continue
                 if solved is not None and not cap.admit(solved[j : j + len(members)]):
                     stats["dropped: a blind probe trace would exceed the cap"] += len(members)
                     continue
@@ -422,6 +430,7 @@ def generate_split(
                 for k, m in enumerate(members):
                     rows.append({**m, "pair_id": pair_id, "mutant": spec.pairs and k == 1})
                     seen.add(m["formula"])
+                    skeletons[m["skeleton"]] += 1
                 if bar is not None:
                     bar.update(len(members))
                 if len(rows) >= spec.target:
