@@ -303,3 +303,31 @@ def test_rename_trains_on_renamed_episodes_and_is_refused_for_craft(symbol_corpu
     with pytest.raises(ConfigError, match=r"rename is a Symbol augmentation.*craft corpus"):
         train(craft_corpus, tmp_path / "craft", _config(rename=True), progress=False,
               log=lambda m: None)
+
+
+def test_evaluation_environments_kept_by_the_caller_replay_exactly(craft_corpus, tmp_path,
+                                                                    monkeypatch):
+    """evaluate(envs=...) builds each environment once and gives the results a fresh one gives
+    (training's periodic evaluations rely on it: a Craft env holds minutes of planner work)."""
+    import ltl_agent.evaluate as ev
+    from ltl_agent.envs import make_env
+
+    run = train(craft_corpus, tmp_path / "c", _config(num_envs=8, total_env_steps=8 * 15),
+                progress=False, log=lambda m: None)
+    agent = load_checkpoint(run).agent()
+    corpus = read_corpus(craft_corpus)
+    made = []
+
+    def spy(*args, **kwargs):
+        made.append(args[1])
+        return make_env(*args, **kwargs)
+
+    monkeypatch.setattr(ev, "make_env", spy)
+    fresh = evaluate(agent, corpus, seeds=(0, 3), num_envs=4)
+    built = len(made)
+    kept: dict = {}
+    first = evaluate(agent, corpus, seeds=(0, 3), num_envs=4, envs=kept)
+    assert len(made) == 2 * built
+    again = evaluate(agent, corpus, seeds=(0, 3), num_envs=4, envs=kept)
+    assert len(made) == 2 * built  # nothing new built
+    assert repr(first) == repr(again) == repr(fresh)

@@ -71,8 +71,15 @@ def evaluate_split(
     seed: int = 0,
     num_envs: int = 256,
     max_formulas: int = 0,
+    envs: dict | None = None,
 ) -> SplitResult:
-    """Run one deterministic episode on each formula of ``split`` (the first ``max_formulas``)."""
+    """Run one deterministic episode on each formula of ``split`` (the first ``max_formulas``).
+
+    ``envs``: a dict kept by the caller across evaluations (training's periodic ones) in which
+    the environments are kept and reused. A seeded reset replays them exactly, and what they
+    hold is what costs: compiled DFAs, Craft's world graphs and each formula's solvable map, a
+    planner search per formula and tried map, minutes per evaluation of a Craft corpus.
+    """
     # an agent from elsewhere (scripts/sb3_baseline.py wraps SB3) has no config: the static view
     model = getattr(getattr(agent, "config", None), "model", "ours")
     # Craft: maps never used in training (a candidate stream disjoint from training's), a new
@@ -80,12 +87,21 @@ def evaluate_split(
     # (each costs the planner a search)
     maps = ({"novel_maps": True, "map_seed": seed, "map_pool": 1}
             if agent.spec.domain == "craft" else {})
-    probe = make_env(corpus, split, 1, model=model, seed=seed, selection="sequential", **maps)
+    envs = {} if envs is None else envs
+
+    def env_of(n: int):
+        key = (split, seed, n)
+        if key not in envs:
+            envs[key] = make_env(corpus, split, n, model=model, seed=seed,
+                                 selection="sequential", **maps)
+        return envs[key]
+
+    probe = env_of(1)
     agent.spec.check_compatible(EnvSpec.from_env(probe))
     n_formulas = probe.num_formulas
     target = n_formulas if not max_formulas else min(n_formulas, max_formulas)
     n = max(1, min(num_envs, target))
-    env = make_env(corpus, split, n, model=model, seed=seed, selection="sequential", **maps)
+    env = env_of(n)
     ids = np.asarray(corpus.column("id"))[corpus.split_indices(split)]
     obs, _ = env.reset(seed=seed)
     was_training = agent.training
@@ -144,8 +160,10 @@ def evaluate(
     seeds: tuple[int, ...] = (0,),
     num_envs: int = 256,
     max_formulas: int = 0,
+    envs: dict | None = None,
 ) -> list[SplitResult]:
-    """:func:`evaluate_split` for each split (default: every test split) and seed."""
+    """:func:`evaluate_split` for each split (default: every test split) and seed (``envs``:
+    see there)."""
     if num_envs < 1 or max_formulas < 0 or any(s < 0 for s in seeds) or not seeds:
         raise LtlAgentError(
             f"evaluation needs num_envs >= 1, max_formulas >= 0 and at least one seed, all seeds "
@@ -154,7 +172,7 @@ def evaluate(
     splits = splits or [s for s in corpus.splits if s != "train"] or ["train"]
     check_corpus(corpus, agent.spec.domain)
     return [
-        evaluate_split(agent, corpus, s, seed, num_envs, max_formulas)
+        evaluate_split(agent, corpus, s, seed, num_envs, max_formulas, envs)
         for seed in seeds
         for s in splits
     ]

@@ -195,6 +195,7 @@ def train(
     out.mkdir(parents=True, exist_ok=True)
     config.save(out / "config.json")
     metrics = MetricsLog(out, resume_update=update if ckpt is not None else None, log=log)
+    eval_envs: dict = {}  # the periodic evaluations reuse their environments (evaluate_split)
 
     def counters() -> dict[str, Any]:
         return {"update": update, "env_steps": env_steps, "wall_time": wall,
@@ -265,7 +266,7 @@ def train(
                                          or update == config.updates):
                 te = time.perf_counter()
                 for r in evaluate(agent, corpus, max_formulas=config.eval_max_formulas,
-                                  seeds=(config.seed,)):
+                                  seeds=(config.seed,), envs=eval_envs):
                     metrics.write("eval", {"update": update, "env_steps": env_steps,
                                            **r.to_dict()})
                     msg = (f"eval update {update} | {r.split}: success {r.success:.3f} "
