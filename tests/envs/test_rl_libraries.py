@@ -275,7 +275,7 @@ def test_sb3_baseline_script_trains_and_writes_ltl_agent_eval_json(
     assert json.loads((out / "eval.json").read_text()) == payload
     assert payload["env_steps"] == 256 and payload["update"] == 1
     (result,) = payload["results"]
-    assert set(result) == {f for f in SplitResult.__dataclass_fields__}
+    assert set(result) == {f for f in SplitResult.__dataclass_fields__} - {"episodes"}
     assert result["split"] == "test-1-10" and result["formulas"] == len(SYMBOL_TEST)
     assert result["successes"] == round(result["success"] * len(SYMBOL_TEST))
     assert result["ci_low"] <= result["success"] <= result["ci_high"]
