@@ -332,3 +332,24 @@ def test_compiled_transformed_dfa_matches_oracle_on_random_traces():
     for _ in range(200):
         trace = [{p for p in dfa.propositions if rng.random() < 0.4} for _ in range(6)]
         assert dfa.accepts(trace) == holds(g, trace)
+
+
+def test_the_env_keeps_its_closer_until_dfas_in_the_disk_cache(craft_corpus, tmp_path,
+                                                               monkeypatch):
+    """A second process builds the same env from the cache without compiling (what makes a
+    Craft evaluation or a --resume start in seconds, not minutes)."""
+    import ltl_datagen.dfa_cache as dc
+
+    monkeypatch.setenv("LTL_DFA_CACHE", str(tmp_path / "dfa"))
+    dc._compile.cache_clear()
+    env = CraftVectorEnv(corpus=craft_corpus, split="train", num_envs=2)
+    env.reset(seed=0)
+    tables = {i: env.bank.dfa(i).table.copy() for i in range(env.bank.n)}
+    assert tables and len(list((tmp_path / "dfa").glob("*.npz"))) == len(tables)
+    dc._compile.cache_clear()
+    monkeypatch.setattr(dc, "compile_formula", lambda *a: pytest.fail("compiled again"))
+    again = CraftVectorEnv(corpus=craft_corpus, split="train", num_envs=2)
+    again.reset(seed=0)
+    for i, table in tables.items():
+        np.testing.assert_array_equal(again.bank.dfa(i).table, table)
+    dc._compile.cache_clear()

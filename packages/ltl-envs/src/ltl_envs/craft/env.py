@@ -30,6 +30,7 @@ import gymnasium as gym
 import numpy as np
 
 from ltl_datagen.automaton import DFA, compile_formula
+from ltl_datagen.dfa_cache import compile_cached
 from ltl_datagen.domains import CRAFT
 from ltl_datagen.formula import Formula, node_vocabulary
 
@@ -45,10 +46,16 @@ from .render import Scene, draw
 N_CHANNELS = 11
 
 
-def compile_craft(transformed: Formula) -> DFA:
-    """The DFA of a closer-until formula, over its propositions in ``ALPHABET`` order."""
+def compile_craft(transformed: Formula, *, disk_cache: bool = False) -> DFA:
+    """The DFA of a closer-until formula, over its propositions in ``ALPHABET`` order.
+
+    ``disk_cache``: through :mod:`ltl_datagen.dfa_cache` (the environments do; corpus generation,
+    which checks many formulas it then rejects, does not)."""
     used = transformed.propositions()
-    return compile_formula(transformed, tuple(p for p in W.ALPHABET if p in used))
+    props = tuple(p for p in W.ALPHABET if p in used)
+    if disk_cache:
+        return compile_cached(transformed, props)
+    return compile_formula(transformed, props)
 
 
 class CraftVectorEnv(FormulaVectorEnv):
@@ -120,7 +127,7 @@ class CraftVectorEnv(FormulaVectorEnv):
         return closer_until(formula)
 
     def _compile(self, row: int, formula: Formula) -> DFA:
-        return compile_craft(formula)
+        return compile_craft(formula, disk_cache=True)
 
     def _domain_spaces(self) -> dict[str, gym.Space]:
         return {
