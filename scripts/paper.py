@@ -80,6 +80,7 @@ SYMBOL_RUNS = [
     Run("ours-s2", "symbol", "ours", 2, STEPS),
     # the proposition-renaming augmentation, measured against ours-s1/s2 at equal env steps
     Run("ours-rename-s1", "symbol", "ours", 1, STEPS, rename=True),
+    Run("ours-rename-s2", "symbol", "ours", 2, STEPS, rename=True),
     Run("ours-s3", "symbol", "ours", 3, STEPS),
     Run("no-structure-s1", "symbol", "no-structure", 1, STEPS),
     Run("no-time-s1", "symbol", "no-time", 1, STEPS),
