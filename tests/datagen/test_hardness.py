@@ -72,6 +72,7 @@ def test_stats_blind_agent_finds_the_best_two_piece_trace(tmp_path):
     write_formula_list(tmp_path / "c.parquet", {"train": formulas}, SYMBOL)
     s = split_stats(read_corpus(tmp_path / "c.parquet"), "train")
     assert s.blind.share == 0.75  # {a,b,c} then {} solves the first three
+    assert s.skeletons == 3  # "a & X G !a" and "b & X G !b" share theirs
 
 
 # Ten literals fixed at positions 0 and 1 (no constant sequence: a, then !a): ratio 2**-10, just

@@ -27,6 +27,9 @@ class SplitStats:
     dfa_states: tuple[float, float]
     ratio_quantiles: dict[str, float]
     blind: BlindBound
+    skeletons: int = 0
+    """Distinct skeletons (formulas with their propositions blanked) among the split's formulas:
+    how many structures training shows, which out-of-domain splits test for new ones of."""
 
 
 def _mean_sd(x: np.ndarray) -> tuple[float, float]:
@@ -53,6 +56,7 @@ def split_stats(corpus: Corpus, split: str, probe_formulas: int = 500, seed: int
         dfa_states=_mean_sd(col("dfa_states")),
         ratio_quantiles={f"q{int(p * 100)}": float(np.quantile(ratios, p)) for p in q},
         blind=bound,
+        skeletons=len(set(t.column("skeleton").to_pylist())),
     )
 
 
@@ -60,14 +64,14 @@ def format_table(rows: list[SplitStats], domain_props: tuple[str, ...]) -> str:
     """The paper's table layout plus ratio quantiles and the blind-agent bound."""
     head = (
         f"{'split':<12}{'n':>7}  {'symbols':>12}  {'tree nodes':>13}  {'tree depth':>12}  "
-        f"{'DFA states':>12}"
+        f"{'DFA states':>12}  {'skeletons':>9}"
     )
     lines = [head, "-" * len(head)]
     pm = lambda m: f"{m[0]:5.2f} ± {m[1]:4.2f}"
     for s in rows:
         lines.append(
             f"{s.split:<12}{s.n:>7}  {pm(s.propositions):>12}  {pm(s.elements):>13}  "
-            f"{pm(s.depth):>12}  {pm(s.dfa_states):>12}"
+            f"{pm(s.depth):>12}  {pm(s.dfa_states):>12}  {s.skeletons:>9}"
         )
     lines += [
         "",
