@@ -82,11 +82,10 @@ def side_by_side(
     ckpt.config.configure_torch()
     agent = ckpt.agent()
     agent.eval()
-    kwargs = dict(
-        model=ckpt.config.model, selection=lambda _rng, ids: formula_id, seed=seed,
-        render_mode="rgb_array", autoreset=False, novel_maps=True, map_seed=seed,
+    env = make_env(
+        corpus, split, 1, model=ckpt.config.model, selection=lambda _rng, ids: formula_id,
+        seed=seed, render_mode="rgb_array", autoreset=False, novel_maps=True, map_seed=seed,
     )
-    env = make_env(corpus, split, 1, **kwargs)
     agent.spec.check_compatible(EnvSpec.from_env(env))
     obs, info = env.reset(seed=seed)
     formula = str(env.formula(0))
@@ -103,15 +102,15 @@ def side_by_side(
             break
     agent_outcome = _outcome(info, rewards)
 
-    planner = make_env(corpus, split, 1, **kwargs)
-    planner.reset(seed=seed)
-    plan = planner.optimal_actions()[0]
-    planned, planner_outcome = [planner.render_env(0)], None
+    # the same env, reset with the same seed, replays the episode's start: same formula, same map
+    env.reset(seed=seed)
+    plan = env.optimal_actions()[0]
+    planned, planner_outcome = [env.render_env(0)], None
     if plan[0] >= 0:
         rewards = []
         for a in plan:
-            _, reward, term, _, info = planner.step(np.array([int(a)]))
-            planned.append(planner.render_env(0))
+            _, reward, term, _, info = env.step(np.array([int(a)]))
+            planned.append(env.render_env(0))
             rewards.append(float(reward[0]))
             if term[0]:
                 break

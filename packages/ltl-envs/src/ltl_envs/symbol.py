@@ -98,11 +98,11 @@ class SymbolVectorEnv(FormulaVectorEnv):
 
     def _step_world(self, actions: np.ndarray) -> np.ndarray:
         self._valuation[...] = actions
-        shown = self._valuation.astype(np.int64)
+        bits = self._valuation.astype(np.int64)
         if self.rename_propositions:
             # proposition j holds when the name it goes by, perm[j], was emitted
-            shown = np.take_along_axis(shown, self.perm, axis=1)
-        return shown @ self._powers
+            bits = np.take_along_axis(bits, self.perm, axis=1)
+        return bits @ self._powers
 
     def _observation(self) -> dict[str, np.ndarray]:
         obs = super()._observation()
