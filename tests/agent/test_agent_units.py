@@ -678,3 +678,37 @@ def test_the_progression_agent_encodes_each_env_alone_and_reads_the_progressed_t
     assert info["violation"].any()
     assert (shown["formula_kinds"][info["violation"], 0] == false).all()
     assert (shown["formula_mask"][info["violation"]].sum(1) == 1).all()
+
+
+# ---------------------------------------------------------------------------- lookahead head
+
+
+@pytest.mark.parametrize("model", ["ours", "no-language"])
+def test_craft_logits_score_each_actions_lookahead_valuation(craft_corpus, model):
+    corpus = read_corpus(craft_corpus)
+    env = make_env(corpus, "train", 8, seed=0)
+    obs, _ = env.reset(seed=0)
+    spec = EnvSpec.from_env(env)
+    torch.manual_seed(0)
+    agent = build_agent(spec, A2CConfig(model=model))
+    start = np.ones(8, dtype=bool)
+    look = obs["lookahead"]
+    with torch.no_grad():
+        agent.actor.weight.zero_()  # the logits are then the lookahead scores alone
+        logits = agent(obs, None, start)[0].numpy()
+        # action 0 is shown the valuation of action 1; the encoder still sees the true one, so
+        # the root's state is unchanged and only action 0's logit moves, to action 1's
+        encode = agent.encoder.forward
+        agent.encoder.forward = lambda t: encode({**t, "lookahead": torch.as_tensor(look)})
+        swapped = look.copy()
+        swapped[:, 0] = look[:, 1]
+        moved = agent({**obs, "lookahead": swapped}, None, start)[0].numpy()
+    np.testing.assert_allclose(moved[:, 1:], logits[:, 1:], atol=1e-6)
+    np.testing.assert_allclose(moved[:, 0], logits[:, 1], atol=1e-6)
+    same = (look[:, :, None] == look[:, None, :]).all(-1)  # (N, a, b): equal valuations
+    close = np.isclose(logits[:, :, None], logits[:, None, :], atol=1e-6)
+    np.testing.assert_array_equal(close, same)  # one valuation, one score; others differ
+    assert (~same).any()
+    off = build_agent(spec, A2CConfig(model=model, lookahead_head=False))
+    assert off.lookahead_query is None
+    assert sum(p.numel() for p in off.parameters()) < sum(p.numel() for p in agent.parameters())

@@ -285,6 +285,32 @@ def test_valuation_bits_match_the_observation(craft_corpus):
             break
 
 
+def test_lookahead_row_of_the_action_taken_is_the_valuation_the_step_gives(craft_corpus):
+    env = CraftVectorEnv(craft_corpus, "train", 32, seed=1)
+    obs, _ = env.reset()
+    rng = np.random.default_rng(1)
+    seen = np.zeros(5, dtype=int)
+    for _ in range(60):
+        look = obs["lookahead"]
+        assert look.shape == (32, 5, len(W.ALPHABET))
+        a = rng.integers(0, 5, 32)
+        obs, _, _, _, info = env.step(a)
+        bits = (info["valuation"][:, None] >> np.arange(len(W.ALPHABET))) & 1
+        np.testing.assert_array_equal(look[np.arange(32), a], bits)
+        seen += np.bincount(a, minlength=5)
+    assert (seen > 0).all()
+
+
+def test_lookahead_can_be_left_out_for_the_papers_observation(craft_corpus):
+    env = CraftEnv(craft_corpus, "train", lookahead=False)
+    assert "lookahead" not in env.observation_space.spaces
+    obs, _ = env.reset(seed=0)
+    assert "lookahead" not in obs
+    check_env(env, skip_render_check=True)
+    with pytest.raises(ArgumentError, match="lookahead"):
+        CraftVectorEnv(craft_corpus, "train", 2, lookahead=1)
+
+
 def test_unsolvable_formula_is_reported_and_served_as_failure(tmp_path):
     path = tmp_path / "hard.parquet"
     write_formula_list(path, {"train": ["G gem & G !gem", "F tree"]}, CRAFT)

@@ -178,9 +178,11 @@ def test_sb3_env_checker_passes_and_the_craft_grid_is_not_taken_for_an_image(cra
         warnings.simplefilter("always")
         sb3_check_env(env)
     messages = [str(w.message) for w in caught]
-    # The one remark left: the (max_nodes, 2) children array is neither 1-d nor an image. No
-    # more "is an image but the bounds are not [0, 255]" or channel-axis guesses about the grid.
-    assert messages and all(m.startswith("Your observation formula_children") for m in messages)
+    # The remarks left: the (max_nodes, 2) children and (5, 18) lookahead arrays are neither 1-d
+    # nor images. No more "is an image but the bounds are not [0, 255]" or channel-axis guesses
+    # about the grid.
+    assert sorted(m.split(" has ")[0] for m in messages) == [
+        "Your observation formula_children", "Your observation lookahead"]
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         sb3_check_env(FlattenObservation(env))

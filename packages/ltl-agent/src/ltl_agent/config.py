@@ -52,6 +52,12 @@ class A2CConfig:
     (LTL2Action's RGCN_8x32_ROOT_SHARED: 8 rounds, 32 features, the root's features read out)."""
     gnn_hidden: int = 32
     """progression: R-GCN node features (LTL2Action: 32)."""
+    lookahead_head: bool = True
+    """Craft (an observation with ``lookahead``): each action's logit adds the dot product of a
+    projection of the root's state with an embedding of the valuation that action would give
+    (a 2-layer ``message``-wide MLP over its 18 bits), for every model alike. Without it the
+    agent must learn from the grid which move makes ``closer_p`` true before any formula pays:
+    measured in README's "Craft results". False: the root's state alone (the paper)."""
     tree_batching: str = "fused"
     """fused: per step one product per kind for everything known before the step (observation,
     down message, previous state), then per level only the child-message products per kind and

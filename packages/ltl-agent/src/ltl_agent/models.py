@@ -15,8 +15,9 @@
 
 All share the observation encoder (raw last valuation in Symbol, as the authors' code; a small
 co-trained CNN over the local grid plus the flat Craft features), the heads (Bernoulli per
-proposition in Symbol, Categorical over 5 moves in Craft) and the recurrent-step interface used by
-training and evaluation.
+proposition in Symbol, Categorical over 5 moves in Craft, where each move's logit also scores the
+valuation the env's ``lookahead`` says it would give, unless ``lookahead_head`` is off) and the
+recurrent-step interface used by training and evaluation.
 """
 
 from __future__ import annotations
@@ -150,6 +151,13 @@ class Agent(nn.Module):
         nn.init.zeros_(self.actor.bias)
         nn.init.orthogonal_(self.critic.weight)
         nn.init.zeros_(self.critic.bias)
+        self.lookahead_query: nn.Module | None = None
+        self.lookahead_key: nn.Module | None = None
+        if config.lookahead_head and "lookahead" in spec.obs:
+            bits = spec.obs["lookahead"][1]
+            self.lookahead_query = nn.Linear(config.hidden, config.message)
+            m = config.message
+            self.lookahead_key = nn.Sequential(nn.Linear(bits, m), nn.Tanh(), nn.Linear(m, m))
         size = max(spec.vocabulary.values()) + 1
         self._supported = np.zeros(size, dtype=bool)
         names = ["<pad>"] * size
@@ -171,7 +179,13 @@ class Agent(nn.Module):
         }
         feats = self.encoder(tensors)
         h, state = self.core(obs, feats, state, np.asarray(start, dtype=bool))
-        return self.actor(h), self.critic(h).squeeze(1), state
+        logits = self.actor(h)
+        if self.lookahead_query is not None:
+            # Each action also scores the valuation it would give against what the root asks
+            # for: choosing a move becomes choosing a valuation, the Symbol agent's skill.
+            keys = self.lookahead_key(tensors["lookahead"].float())  # (N, actions, message)
+            logits = logits + torch.einsum("nm,nam->na", self.lookahead_query(h), keys)
+        return logits, self.critic(h).squeeze(1), state
 
     def check_formulas(self, kinds: np.ndarray, mask: np.ndarray) -> None:
         """Raise :class:`UnsupportedOperatorError` if a tree holds a kind without a sub-network."""

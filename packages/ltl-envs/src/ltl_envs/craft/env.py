@@ -15,6 +15,12 @@ Observation (besides the formula arrays of :mod:`ltl_envs.vector`):
 * ``direction``: float32 (4,) one-hot: up, down, left, right (the faced cell is what ``use`` hits).
 * ``distances``: float32 (9,): Manhattan distance to each proposition's object, in
   ``CRAFT.propositions`` order, divided by 8 (the largest interior distance); 0 while held.
+* ``lookahead`` (unless ``lookahead=False``): float32 (5, 18): row ``a`` holds the valuation bits
+  (``ALPHABET`` order: the 9 propositions, then their ``closer_`` twins) that action ``a`` would
+  give from the current state, the one-step look-ahead of :func:`~ltl_envs.craft.world.successors`.
+  The authors' code gave its agent the same information (``closer_feature``, the distance change
+  per action and object); without it an agent must infer from the grid which move makes
+  ``closer_p`` true before it can learn any formula (README, "Craft results").
 
 Maps come from a per-formula pool of solvable maps (:mod:`ltl_envs.craft.maps`); ``info`` adds
 ``shortest`` (int64, the optimal plan's first step of lasting acceptance on this episode's map, -1
@@ -66,8 +72,9 @@ class CraftVectorEnv(FormulaVectorEnv):
     unsolvable, 64), ``map_seed`` (0, in ``[0, 2**64)``; the maps are a function of it, not of the
     episode seed), ``novel_maps`` (False; True draws the candidate maps from a stream disjoint
     from training's, so an evaluation with it never meets a map training used: ``ltl-agent eval``
-    sets it, with ``map_seed`` = the evaluation seed). The first three must be >= 1; pool and
-    tries are capped at ``map_bank``.
+    sets it, with ``map_seed`` = the evaluation seed), ``lookahead`` (True: the ``lookahead``
+    observation; False leaves it out, the paper's observation). The first three must be >= 1;
+    pool and tries are capped at ``map_bank``.
     """
 
     domain = CRAFT
@@ -80,7 +87,7 @@ class CraftVectorEnv(FormulaVectorEnv):
     def __init__(
         self, corpus, split: str = "train", num_envs: int = 1, *, map_pool: int = 16,
         map_bank: int = 256, map_tries: int = 64, map_seed: int = 0, novel_maps: bool = False,
-        **kwargs: Any,
+        lookahead: bool = True, **kwargs: Any,
     ) -> None:
         # Checked before the corpus is loaded; a pool or a try budget of 0 would otherwise serve
         # every formula as unsolvable without a word.
@@ -88,6 +95,7 @@ class CraftVectorEnv(FormulaVectorEnv):
         map_bank = checks.integer("map_bank", map_bank, lo=1)
         map_tries = checks.integer("map_tries", map_tries, lo=1)
         map_seed = checks.seed_value("map_seed", map_seed)
+        self.lookahead = checks.flag("lookahead", lookahead)  # read by _domain_spaces
         super().__init__(corpus, split, num_envs, **kwargs)
         self.maps = MapBank(self.horizon, bank_size=map_bank, pool_size=map_pool,
                             max_tries=map_tries, map_seed=map_seed,
@@ -138,6 +146,8 @@ class CraftVectorEnv(FormulaVectorEnv):
             "inventory": gym.spaces.Box(0.0, 1.0, (2 * W.N_RESOURCES,), np.float32),
             "direction": gym.spaces.Box(0.0, 1.0, (4,), np.float32),
             "distances": gym.spaces.Box(0.0, 1.0, (W.N_OBJECTS,), np.float32),
+            **({"lookahead": gym.spaces.Box(0.0, 1.0, (len(W.ACTIONS), len(W.ALPHABET)),
+                                            np.float32)} if self.lookahead else {}),
         }
 
     def _action_space(self) -> gym.Space:
@@ -206,12 +216,15 @@ class CraftVectorEnv(FormulaVectorEnv):
         inventory = np.concatenate([self.status == 1, self.status == 2], axis=1)
         direction = np.zeros((n, 4), dtype=np.float32)
         direction[self._arange, self.dir] = 1.0
-        return {
+        obs = {
             "grid": grid.reshape(n, N_CHANNELS, W.SIZE, W.SIZE),
             "inventory": inventory.astype(np.float32),
             "direction": direction,
             "distances": (self._features[1] / W.MAX_DISTANCE).astype(np.float32),
         }
+        if self.lookahead:
+            obs["lookahead"] = W.successors(self._world(), self._features)[1].astype(np.float32)
+        return obs
 
     def _episode_info(self, info: dict[str, Any], done: np.ndarray) -> None:
         info["shortest"] = self.shortest.copy()

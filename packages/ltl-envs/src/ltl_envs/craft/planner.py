@@ -65,13 +65,8 @@ def world_graph(world_map: W.CraftMap, horizon: int) -> WorldGraph:
         n = front.pos.size
         if n == 0:
             break
-        before = W.features(front)
-        rep = np.repeat(np.arange(n), 5)
-        a = np.tile(np.arange(5, dtype=np.int64), n)
-        big = W.WorldBatch(np.broadcast_to(objects, (n * 5, W.N_OBJECTS)), front.pos[rep],
-                           front.dir[rep], front.status[rep])
-        after_w = W.step(big, a)
-        val = W.transition_valuations(tuple(x[rep] for x in before), W.features(after_w))
+        after_w, bits = W.successors(front)
+        val = W.pack_bits(bits).reshape(-1)
         ids = after_w.world_id()
         new = index[ids] < 0
         # Number the new ids in first-seen order.
@@ -191,11 +186,9 @@ def _expand(
     cell_dir, code = np.divmod(wid, W.N_STATUS)
     pos, direction = np.divmod(cell_dir, 4)
     status = (code[:, None] // W._STATUS_POW[None, :]) % 3
-    state = W.WorldBatch(objects[which], pos, direction, status)
+    after, bits = W.successors(W.WorldBatch(objects[which], pos, direction, status))
+    val = W.pack_bits(bits).reshape(-1)
     rep = np.repeat(np.arange(keys.size), 5)
-    after = W.step(W.WorldBatch(state.objects[rep], pos[rep], direction[rep], status[rep]),
-                   np.tile(np.arange(5, dtype=np.int64), keys.size))
-    val = W.transition_valuations(tuple(x[rep] for x in W.features(state)), W.features(after))
     local = np.zeros(val.shape, dtype=np.int64)
     for i, b in enumerate(gather.tolist()):
         local |= ((val >> b) & 1) << i

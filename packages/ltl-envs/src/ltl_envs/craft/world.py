@@ -146,14 +146,47 @@ def step(w: WorldBatch, action: np.ndarray) -> WorldBatch:
     return WorldBatch(w.objects, pos, new_dir, status)
 
 
+def transition_bits(
+    before: tuple[np.ndarray, np.ndarray, np.ndarray],
+    after: tuple[np.ndarray, np.ndarray, np.ndarray],
+) -> np.ndarray:
+    """The 18 valuation bits (B, 18) bool of each step (``ALPHABET`` order) from the features
+    before and after it."""
+    _, d0, f0 = before
+    props, d1, f1 = after
+    closer = (d1 < d0) | ((d1 == d0) & f1 & ~f0)
+    return np.concatenate([props, closer], axis=1)
+
+
+def pack_bits(bits: np.ndarray) -> np.ndarray:
+    """18 valuation bits (..., 18) bool -> int64 valuations (...), bit ``i`` = ``ALPHABET[i]``."""
+    packed = np.packbits(bits, axis=-1, bitorder="little").astype(np.int64)  # (..., 3)
+    return (packed << np.array([0, 8, 16], dtype=np.int64)).sum(axis=-1)
+
+
 def transition_valuations(
     before: tuple[np.ndarray, np.ndarray, np.ndarray],
     after: tuple[np.ndarray, np.ndarray, np.ndarray],
 ) -> np.ndarray:
     """18-bit valuation (int64) of each step from the features before and after it."""
-    _, d0, f0 = before
-    props, d1, f1 = after
-    closer = (d1 < d0) | ((d1 == d0) & f1 & ~f0)
-    bits = np.concatenate([props, closer], axis=1)
-    packed = np.packbits(bits, axis=1, bitorder="little")  # (B, 3) uint8
-    return (packed.astype(np.int64) << np.array([0, 8, 16], dtype=np.int64)).sum(axis=1)
+    return pack_bits(transition_bits(before, after))
+
+
+def successors(
+    w: WorldBatch, before: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+) -> tuple[WorldBatch, np.ndarray]:
+    """Every action from every state of ``w``: the successor states (B * 5 rows, row
+    ``5 * i + a`` = ``step`` of state ``i`` under action ``a``) and the valuation bits of those
+    steps, (B, 5, 18) bool. ``before``: ``features(w)`` if already known.
+
+    Row ``a`` of the bits is the environment's one-step look-ahead for action ``a`` (what the
+    authors' code gave its agent as ``closer_feature``: the distance change per action and
+    object), and the planner's expansion of a search frontier."""
+    b, n = w.pos.shape[0], len(ACTIONS)
+    if before is None:
+        before = features(w)
+    rep = np.repeat(np.arange(b), n)
+    after = step(WorldBatch(w.objects[rep], w.pos[rep], w.dir[rep], w.status[rep]),
+                 np.tile(np.arange(n, dtype=np.int64), b))
+    bits = transition_bits(tuple(x[rep] for x in before), features(after))
+    return after, bits.reshape(b, n, len(ALPHABET))
