@@ -223,6 +223,11 @@ def main() -> None:
                 del running[name]
                 state = run_state(next(r for r in plan if r.name == name))
                 print(f"{name}: exit {p.returncode}, env steps {state}", flush=True)
+                if p.returncode not in (0, 130):  # 130: stopped by the signal, checkpointed
+                    log_path = LOGS / f"{args.domain}-{name}.log"
+                    tail = log_path.read_text(errors="replace").splitlines()[-5:]
+                    print(f"  {name} failed; the end of {log_path}:", *tail, sep="\n  ",
+                          flush=True)
         time.sleep(0.5 if args.dry_run else 10)
     evaluations = [("eval.json", None)]
     if args.domain == "symbol":

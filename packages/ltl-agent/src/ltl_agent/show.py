@@ -19,6 +19,7 @@ import torch
 from PIL import Image, ImageDraw, ImageFont
 
 from ltl_datagen.corpus import read_corpus
+from ltl_envs.craft.episode import record
 
 from .checkpoint import load_checkpoint
 from .envs import check_corpus, make_env
@@ -33,10 +34,8 @@ GAP = 8
 
 @dataclass(frozen=True)
 class Outcome:
-    """How one episode ended: ``success``, ``violation`` or ``failure``; ``steps`` until the DFA
-    first accepted (success: what evaluation's mean steps and the optimality gap count; a Craft
-    episode then runs on to the horizon, which must keep it accepted), else the episode's
-    length."""
+    """How one episode ended: :class:`~ltl_envs.craft.episode.Episode`'s ``result`` and
+    ``steps`` (to first acceptance on a success, as evaluation counts them)."""
 
     result: str
     steps: int
@@ -56,12 +55,6 @@ class Shown:
     shortest: int
     frames: tuple[np.ndarray, ...]
     """RGB (H, W, 3) uint8: agent left, planner right."""
-
-
-def _outcome(info: dict[str, Any], rewards: list[float]) -> Outcome:
-    if info["success"][0]:
-        return Outcome("success", next(t for t, r in enumerate(rewards, 1) if r >= 0.99))
-    return Outcome("violation" if info["violation"][0] else "failure", len(rewards))
 
 
 @torch.no_grad()
@@ -90,36 +83,28 @@ def side_by_side(
     obs, info = env.reset(seed=seed)
     formula = str(env.formula(0))
     shortest = int(info["shortest"][0])
-    frames, state, start = [env.render_env(0)], None, np.ones(1, dtype=bool)
-    rewards: list[float] = []
-    for _ in range(env.horizon):
-        action, state = greedy_action(agent, obs, state, start)
-        obs, reward, term, trunc, info = env.step(action)
-        frames.append(env.render_env(0))
-        rewards.append(float(reward[0]))
-        start = np.zeros(1, dtype=bool)
-        if term[0] or trunc[0]:
-            break
-    agent_outcome = _outcome(info, rewards)
+    memory: dict[str, Any] = {"state": None, "start": np.ones(1, dtype=bool)}
+
+    def agent_act(_t: int, obs: dict[str, Any]) -> np.ndarray:
+        action, memory["state"] = greedy_action(agent, obs, memory["state"], memory["start"])
+        memory["start"] = np.zeros(1, dtype=bool)
+        return action
+
+    acted = record(env, obs, agent_act)
+    agent_outcome = Outcome(acted.result, acted.steps)
 
     # the same env, reset with the same seed, replays the episode's start: same formula, same map
-    env.reset(seed=seed)
+    obs, _ = env.reset(seed=seed)
     plan = env.optimal_actions()[0]
     planned, planner_outcome = [env.render_env(0)], None
     if plan[0] >= 0:
-        rewards = []
-        for a in plan:
-            _, reward, term, _, info = env.step(np.array([int(a)]))
-            planned.append(env.render_env(0))
-            rewards.append(float(reward[0]))
-            if term[0]:
-                break
-        planner_outcome = _outcome(info, rewards)
+        replayed = record(env, obs, lambda t, _obs: int(plan[t]))
+        planned, planner_outcome = replayed.frames, Outcome(replayed.result, replayed.steps)
     left = f"agent ({ckpt.config.model}): {agent_outcome}"
     right = (f"planner: {planner_outcome} (optimal)" if planner_outcome is not None
              else "planner: no plan on this map")
     return Shown(formula_id, split, formula, agent_outcome, planner_outcome, shortest,
-                 tuple(_compose(frames, planned, left, right)))
+                 tuple(_compose(acted.frames, planned, left, right)))
 
 
 def _compose(left: list[np.ndarray], right: list[np.ndarray], left_caption: str,

@@ -54,6 +54,7 @@ def show(corpus: str, formula_id: int, split: str | None, policy: str, out: str,
     from ltl_datagen.errors import LtlDatagenError
 
     from .craft.env import CraftVectorEnv
+    from .craft.episode import record
 
     target, as_gif = output_target(out, force)
     try:
@@ -62,7 +63,7 @@ def show(corpus: str, formula_id: int, split: str | None, policy: str, out: str,
             split = c.find(formula_id).split
         env = CraftVectorEnv(c, split, 1, selection=lambda _rng, ids: formula_id, seed=seed,
                              render_mode="rgb_array", autoreset=False)
-        env.reset(seed=seed)
+        obs, _ = env.reset(seed=seed)
     except (LtlEnvsError, LtlDatagenError) as exc:
         raise click.ClickException(str(exc)) from None
     plan = env.optimal_actions()[0]
@@ -74,23 +75,18 @@ def show(corpus: str, formula_id: int, split: str | None, policy: str, out: str,
             f"steps on {where}; this episode acts randomly", err=True,
         )
     rng = np.random.default_rng(seed)
-    frames = [env.render_env(0)]
-    total, outcome = 0.0, "running"
-    for t in range(env.horizon):
-        a = int(plan[t]) if policy == "planner" and plan[t] >= 0 else int(rng.integers(5))
-        _, r, term, _, info = env.step(np.array([a]))
-        total += float(r[0])
-        frames.append(env.render_env(0))
-        if term[0]:
-            outcome = "success" if info["success"][0] else (
-                "violation" if info["violation"][0] else "failure")
-            break
+
+    def act(t: int, _obs) -> int:
+        return int(plan[t]) if policy == "planner" and plan[t] >= 0 else int(rng.integers(5))
+
+    episode = record(env, obs, act)
+    frames = episode.frames
     images = [Image.fromarray(f) for f in frames]
     try:
         write_images(target, as_gif, images)
     except OSError as exc:
         raise click.ClickException(f"cannot write {out}: {exc.strerror or exc}") from None
-    click.echo(f"formula {formula_id}: {outcome}, return {total:.3f}, "
+    click.echo(f"formula {formula_id}: {episode.result}, return {episode.total:.3f}, "
                f"shortest {int(env.shortest[0])}, {len(frames)} frames -> {target}")
 
 
