@@ -712,3 +712,17 @@ def test_craft_logits_score_each_actions_lookahead_valuation(craft_corpus, model
     off = build_agent(spec, A2CConfig(model=model, lookahead_head=False))
     assert off.lookahead_query is None
     assert sum(p.numel() for p in off.parameters()) < sum(p.numel() for p in agent.parameters())
+
+
+def test_a_craft_agent_trained_without_lookahead_acts_in_envs_without_it(craft_corpus):
+    corpus = read_corpus(craft_corpus)
+    spec = EnvSpec.from_env(make_env(corpus, "train", 2, seed=0, lookahead=False))
+    assert "lookahead" not in spec.obs
+    agent = build_agent(spec, A2CConfig())
+    assert agent.lookahead_query is None  # nothing to score
+    r = evaluate_split(agent, corpus, "test-in", num_envs=2, max_formulas=2)
+    assert r.formulas == min(2, len(corpus.split_indices("test-in")))
+    assert "lookahead" in EnvSpec.from_env(make_env(corpus, "train", 1, seed=0)).obs
+    assert "lookahead" in EnvSpec.from_env(
+        make_env(corpus, "train", 1, seed=0, spec=EnvSpec.from_env(
+            make_env(corpus, "train", 1, seed=0)))).obs

@@ -35,10 +35,13 @@ def formula_view(model: str) -> str:
 
 
 def make_env(
-    corpus: Corpus, split: str, num_envs: int, *, model: str = "ours", **kwargs: Any
+    corpus: Corpus, split: str, num_envs: int, *, model: str = "ours", spec: Any = None,
+    **kwargs: Any,
 ):
     """The native batched env (Symbol or Craft, read from the corpus) for ``split``, showing the
-    formula as ``model`` reads it (:func:`formula_view`)."""
+    formula as ``model`` reads it (:func:`formula_view`). ``spec``: the EnvSpec of the agent that
+    will act, whose observation keys the env then shows (a Craft agent trained without the
+    ``lookahead`` observation gets none)."""
     import ltl_envs
 
     domain = corpus_domain(corpus)
@@ -46,6 +49,8 @@ def make_env(
         cls = ltl_envs.SymbolVectorEnv
     elif domain == "craft":
         cls = ltl_envs.CraftVectorEnv
+        if spec is not None:
+            kwargs.setdefault("lookahead", "lookahead" in spec.obs)
     else:
         raise DomainMismatchError(f"corpus {corpus.path}: unknown domain {domain!r}")
     return cls(corpus, split, num_envs, formula_view=formula_view(model), **kwargs)

@@ -92,7 +92,7 @@ def evaluate_split(
     def env_of(n: int):
         key = (split, seed, n)
         if key not in envs:
-            envs[key] = make_env(corpus, split, n, model=model, seed=seed,
+            envs[key] = make_env(corpus, split, n, model=model, spec=agent.spec, seed=seed,
                                  selection="sequential", **maps)
         return envs[key]
 

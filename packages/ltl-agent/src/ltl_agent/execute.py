@@ -102,8 +102,8 @@ def execute(
                 f"formula {text!r} accepts no trace of {horizon} steps, so no agent can satisfy "
                 "it; give a satisfiable formula or another --horizon"
             )
-        env = make_env(corpus, _SPLIT, 1, model=agent.config.model, seed=seed, autoreset=False,
-                       **extra)
+        env = make_env(corpus, _SPLIT, 1, model=agent.config.model, spec=agent.spec, seed=seed,
+                       autoreset=False, **extra)
         agent.spec.check_compatible(EnvSpec.from_env(env))
         return _episode(agent, env, record, domain, seed)
 

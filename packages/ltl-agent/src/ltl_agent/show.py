@@ -76,7 +76,8 @@ def side_by_side(
     agent = ckpt.agent()
     agent.eval()
     env = make_env(
-        corpus, split, 1, model=ckpt.config.model, selection=lambda _rng, ids: formula_id,
+        corpus, split, 1, model=ckpt.config.model, spec=ckpt.spec,
+        selection=lambda _rng, ids: formula_id,
         seed=seed, render_mode="rgb_array", autoreset=False, novel_maps=True, map_seed=seed,
     )
     agent.spec.check_compatible(EnvSpec.from_env(env))

@@ -158,7 +158,8 @@ def train(
             )
         extra_env["rename_propositions"] = True
     env = make_env(corpus, "train", config.num_envs, model=config.model, seed=config.seed,
-                   selection=config.selection, **extra_env)
+                   selection=config.selection, spec=ckpt.spec if ckpt is not None else None,
+                   **extra_env)
     spec = EnvSpec.from_env(env)
     config = config.resolved(spec.domain)
     config.extra.setdefault("corpus", str(Path(corpus_path).resolve()))
