@@ -106,10 +106,10 @@ TARGETS: dict[str, Target] = {
         "tests/agent/test_agent_units.py",)),
 }
 
-#: Modules others were still editing when the list of equivalents was made (issue 13): run them
-#: by name (``python scripts/mutation.py datagen.hardness``) once their code has settled.
-DEFAULT_SKIP = ("datagen.hardness", "datagen.automaton", "datagen.generate", "envs.vector",
-                "envs.craft.planner", "envs.solvability")
+#: Modules whose equivalents are not listed yet (issue 13), and slow: their tests take 30-40 s a
+#: run. Run them by name (``python scripts/mutation.py envs.craft.planner``) or with ``--all``.
+DEFAULT_SKIP = ("datagen.automaton", "datagen.generate", "envs.vector", "envs.craft.planner",
+                "envs.solvability")
 
 
 def load_equivalents() -> dict[str, dict[str, str]]:

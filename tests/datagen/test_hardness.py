@@ -1,9 +1,12 @@
 """The hardness filter, and the cheap pre-filter never changing which formulas are accepted."""
 
+import math
+
 import numpy as np
+import pytest
 
 from ltl_datagen.bitparallel import constant_traces, evaluate
-from ltl_datagen.domains import SYMBOL
+from ltl_datagen.domains import CRAFT, SYMBOL
 from ltl_datagen.formula import parse
 from ltl_datagen.hardness import HardnessConfig, judge
 from ltl_datagen.trees import sample_trees
@@ -175,3 +178,95 @@ def test_a_memory_cap_is_never_remembered_and_other_reasons_are():
     assert hardness.cached_rejection(SYMBOL, b"raw", CFG) == "no accepted trace"
     assert hardness.cached_rejection(SYMBOL, "raw", CFG) is None  # str and bytes keys differ
     hardness._REJECTED.clear()
+
+
+# ------------------------------------------------------------------ every field of every verdict
+def _two_piece_only(horizon: int) -> str:
+    """Accepted only by ``a`` then ``!a`` held, on traces of exactly ``horizon`` positions."""
+    return (f"a & X G !a & {'X[!] ' * (horizon - 1)}true & !({'X[!] ' * horizon}true)")
+
+
+@pytest.mark.parametrize("text, config, reason, count", [
+    ("a & !a", CFG, "trivial automaton", -1),
+    ("F a", CFG, "constant sequence accepted", -1),
+    (_two_piece_only(15), HardnessConfig(reject_two_piece=True), "two-piece sequence accepted", -1),
+    ("a & " + "X[!] " * 15 + "true", HardnessConfig(reject_constant=False), "no accepted trace", 0),
+    ("!a & X a & X X !a", CFG, "acceptance ratio too high", 32**15 // 8),
+])
+def test_a_rejection_carries_its_formula_automaton_count_and_reason(text, config, reason, count):
+    from ltl_datagen import hardness
+
+    hardness._REJECTED.clear()
+    f = parse(text)
+    v = judge(f, SYMBOL, config)
+    assert v.formula is f and v.reason == reason and not v.accepted and not v.cached
+    assert v.dfa is not None and v.rows is None and v.count == count
+    if count > 0:
+        assert v.ratio == count / 32**15
+    elif count == 0:
+        assert v.ratio == 0.0
+    else:  # not counted: no number that could be mistaken for one
+        assert math.isnan(v.ratio)
+    renamed = parse(text.replace("a", "c"))
+    again = judge(renamed, SYMBOL, config)  # answered from the cache
+    assert again.cached and again.formula is renamed and again.reason == reason
+    assert again.dfa is None and again.count == -1 and math.isnan(again.ratio)
+    hardness._REJECTED.clear()
+
+
+def test_an_automaton_over_the_memory_cap_is_a_rejection_without_numbers(monkeypatch):
+    from ltl_datagen import hardness
+    from ltl_datagen.errors import AutomatonTooLarge
+
+    def too_large(*_args):
+        raise AutomatonTooLarge("F a & G b", "NBA states", 10, 1)
+
+    monkeypatch.setattr(hardness, "compile_formula", too_large)
+    f = parse("F a & G b")
+    v = judge(f, SYMBOL, CFG)
+    assert v.formula is f and v.reason == hardness.OVER_CAP and v.dfa is None
+    assert v.count == -1 and math.isnan(v.ratio) and not v.cached
+
+
+def test_an_accepted_verdict_keeps_its_count_table_and_the_domains_proposition_order():
+    v = judge(parse(TEN), SYMBOL, CFG)
+    assert v.accepted and v.rows is not None and v.rows[15][0] == v.count > 0
+    # Craft's propositions are not in sorted order; the automaton's bits follow the domain's
+    craft = judge(parse("F(gold & tree) & G !bin"), CRAFT, CFG)
+    assert craft.dfa is not None and craft.dfa.propositions == ("tree", "bin", "gold")
+
+
+def test_two_piece_traces_are_exactly_horizon_long():
+    from ltl_datagen.automaton import compile_formula
+    from ltl_datagen.hardness import two_piece_accepted
+
+    dfa = compile_formula(parse(_two_piece_only(15)), ("a",))
+    assert two_piece_accepted(dfa, 15, SYMBOL)
+    assert not two_piece_accepted(dfa, 14, SYMBOL) and not two_piece_accepted(dfa, 16, SYMBOL)
+
+
+def test_pattern_key_numbers_propositions_in_order_of_first_occurrence():
+    from ltl_datagen.hardness import pattern_key
+
+    assert pattern_key(parse("F b & G !c")) == "F p0 & G !p1"
+    assert pattern_key(parse("c U (b & X c)")) == "p0 U (X p0 & p1)"
+
+
+def test_the_rejection_cache_starts_over_when_full(monkeypatch):
+    from ltl_datagen import hardness
+
+    hardness._REJECTED.clear()
+    monkeypatch.setattr(hardness, "_CACHE_LIMIT", 2)
+    for key in (b"one", b"two"):
+        hardness.remember_rejection(SYMBOL, key, CFG, "trivial automaton")
+    assert len(hardness._REJECTED) == 2
+    hardness.remember_rejection(SYMBOL, b"three", CFG, "trivial automaton")
+    assert list(hardness._REJECTED) == [(SYMBOL.name, b"three", CFG)]
+    hardness._REJECTED.clear()
+
+
+def test_the_filter_settings_are_written_as_they_are():
+    assert HardnessConfig().to_dict() == {
+        "horizon": 15, "max_accept_ratio": 1e-3, "reject_constant": True,
+        "reject_two_piece": False, "min_states": 2,
+    }
