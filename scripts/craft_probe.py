@@ -12,7 +12,8 @@ last 10 updates, with the uniform random policy's success on the same episodes f
 "existence" family of ``ltl_datagen.families``), anything else is a corpus whose train split is
 used. Variants: ``head`` (the default: the ``lookahead`` observation and the actor head that
 scores it) and ``no-head`` (``lookahead_head=false``: the observation reaches the encoder only),
-for ``--model`` (``ours`` and ``no-structure`` by default). One JSON line per probe.
+for ``--model`` (``ours`` and ``no-structure`` by default); ``--set KEY=VALUE`` changes another
+setting of every probe (``--set entropy_coef=0.01``). One JSON line per probe.
 """
 
 from __future__ import annotations
@@ -49,9 +50,11 @@ def random_success(corpus: Path, episodes: int = 2000, seed: int = 0) -> float:
     return wins / done_n
 
 
-def probe(corpus: Path, model: str, variant: str, updates: int, seed: int, work: Path) -> dict:
+def probe(corpus: Path, model: str, variant: str, updates: int, seed: int, work: Path,
+          overrides: dict[str, object]) -> dict:
     config = A2CConfig(model=model, seed=seed, curriculum=False, eval_interval=0, threads=1,
-                       log_interval=1, total_env_steps=updates * 256 * 15, **VARIANTS[variant])
+                       log_interval=1, total_env_steps=updates * 256 * 15,
+                       **{**VARIANTS[variant], **overrides}).validate()
     out = work / f"{model}-{variant}-{seed}"
     train(corpus, out, config, progress=False, log=lambda *_: None)
     with (out / "train.csv").open() as f:
@@ -69,7 +72,16 @@ def main() -> None:
     ap.add_argument("--model", nargs="+", default=["ours", "no-structure"])
     ap.add_argument("--variant", nargs="+", default=list(VARIANTS), choices=list(VARIANTS))
     ap.add_argument("--seed", type=int, nargs="+", default=[1])
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="another A2CConfig field for every probe, e.g. entropy_coef=0.01 "
+                         "(a JSON value)")
     args = ap.parse_args()
+    overrides = {}
+    for item in args.set:
+        key, sep, value = item.partition("=")
+        if not sep:
+            ap.error(f"--set wants KEY=VALUE, got {item!r}")
+        overrides[key] = json.loads(value)
     with tempfile.TemporaryDirectory(prefix="craft-probe-") as tmp:
         work = Path(tmp)
         if args.formulas == "existence":
@@ -83,8 +95,8 @@ def main() -> None:
         for model in args.model:
             for variant in args.variant:
                 for seed in args.seed:
-                    row = probe(corpus, model, variant, args.updates, seed, work)
-                    row.update(formulas=args.formulas, random_policy=round(scale, 4))
+                    row = probe(corpus, model, variant, args.updates, seed, work, overrides)
+                    row.update(formulas=args.formulas, random_policy=round(scale, 4), **overrides)
                     print(json.dumps(row), flush=True)
 
 
