@@ -91,7 +91,8 @@ TARGETS: dict[str, Target] = {
     "envs.craft.planner": Target(ENVS, "ltl_envs/craft/planner.py", (
         "tests/envs/test_craft.py",)),
     "envs.solvability": Target(ENVS, "ltl_envs/solvability.py", (
-        "tests/envs/test_craft.py", "tests/datagen/test_generate.py")),
+        "tests/envs/test_solvability.py", "tests/envs/test_craft.py",
+        "tests/datagen/test_generate.py")),
     "agent.curriculum": Target(AGENT, "ltl_agent/curriculum.py", (
         "tests/agent/test_agent_units.py",)),
     "agent.metrics": Target(AGENT, "ltl_agent/metrics.py", (

@@ -60,5 +60,15 @@ def test_one_map_search_matches_solve_on_each_map():
 
 def test_search_cap_rejects_with_its_own_message(monkeypatch):
     monkeypatch.setattr(planner, "MAX_SEARCH_STATES", 3)
-    with pytest.raises(AutomatonTooLarge, match="search layer"):
+    with pytest.raises(AutomatonTooLarge, match="search layer") as exc:
         craft_solvable("F (gold & F workbench)", horizon=15, n_maps=4, seed=0)
+    # the generator's log names the formula the search gave up on
+    assert exc.value.formula == str(parse("F (gold & F workbench)", CRAFT))
+    assert exc.value.formula in str(exc.value)
+
+
+def test_a_proposition_outside_craft_is_named_with_the_domains_own():
+    from ltl_datagen.errors import UnknownPropositionError
+
+    with pytest.raises(UnknownPropositionError, match=r"names 'a'.*craft domain \(tree, "):
+        craft_solvable("F a & F gem", horizon=15, n_maps=2, seed=0)
