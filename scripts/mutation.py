@@ -107,8 +107,9 @@ TARGETS: dict[str, Target] = {
         "tests/agent/test_agent_units.py",)),
 }
 
-#: Modules whose equivalents are not listed yet (issue 13), and slow: their tests take 30-40 s a
-#: run. Run them by name (``python scripts/mutation.py envs.craft.planner``) or with ``--all``.
+#: Slow modules (their tests take 30-40 s a run; solvability: 12 minutes at 100%), most with
+#: their equivalents not listed yet (issue 13). Run them by name (``python scripts/mutation.py
+#: envs.craft.planner``) or with ``--all``.
 DEFAULT_SKIP = ("datagen.automaton", "datagen.generate", "envs.vector", "envs.craft.planner",
                 "envs.solvability")
 
