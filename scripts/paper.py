@@ -144,6 +144,11 @@ def run_state(run: Run) -> tuple[int, int] | None:
     return int(ckpt.counters["env_steps"]), c.updates * c.num_envs * c.rollout_steps
 
 
+def log_path(run: Run) -> Path:
+    """Where a training's output goes (appended across sessions)."""
+    return LOGS / f"{run.domain}-{run.name}.log"
+
+
 def train_command(run: Run) -> list[str]:
     out = run.out
     corpus = str(corpus_path(run.corpus))
@@ -213,7 +218,7 @@ def main() -> None:
             print("$", " ".join(cmd), flush=True)
             if args.dry_run:
                 continue
-            log = (LOGS / f"{run.domain}-{run.name}.log").open("a")
+            log = log_path(run).open("a")
             running[run.name] = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT,
                                                  env=env, cwd=ROOT)
         if stopping:
@@ -221,12 +226,11 @@ def main() -> None:
         for name, p in list(running.items()):
             if p.poll() is not None:
                 del running[name]
-                state = run_state(next(r for r in plan if r.name == name))
-                print(f"{name}: exit {p.returncode}, env steps {state}", flush=True)
+                run = next(r for r in plan if r.name == name)
+                print(f"{name}: exit {p.returncode}, env steps {run_state(run)}", flush=True)
                 if p.returncode not in (0, 130):  # 130: stopped by the signal, checkpointed
-                    log_path = LOGS / f"{args.domain}-{name}.log"
-                    tail = log_path.read_text(errors="replace").splitlines()[-5:]
-                    print(f"  {name} failed; the end of {log_path}:", *tail, sep="\n  ",
+                    tail = log_path(run).read_text(errors="replace").splitlines()[-5:]
+                    print(f"  {name} failed; the end of {log_path(run)}:", *tail, sep="\n  ",
                           flush=True)
         time.sleep(0.5 if args.dry_run else 10)
     evaluations = [("eval.json", None)]

@@ -154,9 +154,8 @@ class Agent(nn.Module):
         self.lookahead_query: nn.Module | None = None
         self.lookahead_key: nn.Module | None = None
         if config.lookahead_head and "lookahead" in spec.obs:
-            bits = spec.obs["lookahead"][1]
-            self.lookahead_query = nn.Linear(config.hidden, config.message)
-            m = config.message
+            bits, m = spec.obs["lookahead"][1], config.message
+            self.lookahead_query = nn.Linear(config.hidden, m)
             self.lookahead_key = nn.Sequential(nn.Linear(bits, m), nn.Tanh(), nn.Linear(m, m))
         size = max(spec.vocabulary.values()) + 1
         self._supported = np.zeros(size, dtype=bool)
