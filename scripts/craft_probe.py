@@ -24,8 +24,10 @@ import json
 import tempfile
 from pathlib import Path
 
+import click
 import numpy as np
 
+from ltl_agent.cli import parse_set
 from ltl_agent.config import A2CConfig
 from ltl_agent.train import train
 from ltl_datagen.corpus import read_corpus, write_formula_list
@@ -52,9 +54,9 @@ def random_success(corpus: Path, episodes: int = 2000, seed: int = 0) -> float:
 
 def probe(corpus: Path, model: str, variant: str, updates: int, seed: int, work: Path,
           overrides: dict[str, object]) -> dict:
-    config = A2CConfig(model=model, seed=seed, curriculum=False, eval_interval=0, threads=1,
-                       log_interval=1, total_env_steps=updates * 256 * 15,
-                       **{**VARIANTS[variant], **overrides}).validate()
+    settings = dict(model=model, seed=seed, curriculum=False, eval_interval=0, threads=1,
+                    log_interval=1, total_env_steps=updates * 256 * 15)
+    config = A2CConfig(**{**settings, **VARIANTS[variant], **overrides}).validate()
     out = work / f"{model}-{variant}-{seed}"
     train(corpus, out, config, progress=False, log=lambda *_: None)
     with (out / "train.csv").open() as f:
@@ -74,14 +76,12 @@ def main() -> None:
     ap.add_argument("--seed", type=int, nargs="+", default=[1])
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                     help="another A2CConfig field for every probe, e.g. entropy_coef=0.01 "
-                         "(a JSON value)")
+                         "(read as `ltl-agent train --set` reads it)")
     args = ap.parse_args()
-    overrides = {}
-    for item in args.set:
-        key, sep, value = item.partition("=")
-        if not sep:
-            ap.error(f"--set wants KEY=VALUE, got {item!r}")
-        overrides[key] = json.loads(value)
+    try:
+        overrides = parse_set(tuple(args.set))
+    except click.BadParameter as exc:
+        ap.error(exc.format_message())
     with tempfile.TemporaryDirectory(prefix="craft-probe-") as tmp:
         work = Path(tmp)
         if args.formulas == "existence":

@@ -46,7 +46,10 @@ OWN_OPTIONS = {
 }
 
 
-def _parse_set(values: tuple[str, ...]) -> dict:
+def parse_set(values: tuple[str, ...]) -> dict:
+    """``--set KEY=VALUE`` items -> A2CConfig overrides, each value read as its field's type;
+    :class:`click.BadParameter` for an unknown key, a key with its own option, or a bad value
+    (scripts/craft_probe.py reads its ``--set`` with it too)."""
     fields = {f.name: f for f in dataclasses.fields(A2CConfig)}
     out = {}
     for item in values:
@@ -149,7 +152,7 @@ def train(corpus, model, out, resume, seed, num_envs, total_env_steps, lr, no_cu
     config = A2CConfig(
         model=model, seed=seed, num_envs=num_envs, total_env_steps=int(total_env_steps), lr=lr,
         curriculum=not no_curriculum, eval_interval=eval_interval,
-        **_parse_set(overrides),
+        **parse_set(overrides),
     )
     _run(config.validate)
     _interruptible(run_train, corpus, out, config, progress=not no_progress, log=click.echo,
