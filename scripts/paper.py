@@ -61,6 +61,8 @@ class Run:
     """A corpus whose train split joins training (A2CConfig.train_mix), or none."""
     rename: bool = False
     """Symbol: propositions renamed per training episode (A2CConfig.rename)."""
+    commute: bool = False
+    """Operands of & and | shown in a random order per training episode (A2CConfig.commute)."""
 
     @property
     def domain(self) -> str:
@@ -81,6 +83,8 @@ SYMBOL_RUNS = [
     # the proposition-renaming augmentation, measured against ours-s1/s2 at equal env steps
     Run("ours-rename-s1", "symbol", "ours", 1, STEPS, rename=True),
     Run("ours-rename-s2", "symbol", "ours", 2, STEPS, rename=True),
+    # commuted operands on top of renaming, measured against ours-rename-s1/s2 at equal steps
+    Run("ours-rename-commute-s1", "symbol", "ours", 1, STEPS, rename=True, commute=True),
     Run("ours-s3", "symbol", "ours", 3, STEPS),
     Run("no-structure-s1", "symbol", "no-structure", 1, STEPS),
     Run("no-time-s1", "symbol", "no-time", 1, STEPS),
@@ -159,7 +163,8 @@ def train_command(run: Run) -> list[str]:
             "--seed", str(run.seed), "--total-env-steps", str(run.env_steps), "--no-progress",
             "--set", "threads=1",
             *(["--set", f"train_mix={corpus_path(run.mix).relative_to(ROOT)}"] if run.mix else []),
-            *(["--set", "rename=true"] if run.rename else [])]
+            *(["--set", "rename=true"] if run.rename else []),
+            *(["--set", "commute=true"] if run.commute else [])]
 
 
 def needs_eval(run: Run, results: str) -> bool:

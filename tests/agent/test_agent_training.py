@@ -305,6 +305,36 @@ def test_rename_trains_on_renamed_episodes_and_is_refused_for_craft(symbol_corpu
               log=lambda m: None)
 
 
+def test_commute_trains_on_commuted_operands_in_either_domain(tmp_path, monkeypatch):
+    """commute=True reaches the training env (and only it) and changes what is learned; the
+    formulas hold & and |, which the shared fixture corpus lacks."""
+    import ltl_agent.train as tr
+    from ltl_agent.envs import make_env
+    from ltl_datagen.corpus import write_formula_list
+    from ltl_datagen.domains import SYMBOL
+
+    corpus = tmp_path / "andor.parquet"
+    write_formula_list(corpus, {"train": ["F a & G (b | X c)", "(a U b) | (F c & X d)",
+                                          "G !e & (F (a & F b) | X c)"],
+                                "test-1-10": ["F b & F (c | d)"]}, SYMBOL, horizon=15)
+    made = []
+
+    def spy(*args, **kwargs):
+        env = make_env(*args, **kwargs)
+        made.append((args[1], env.commute_operands))
+        return env
+
+    monkeypatch.setattr(tr, "make_env", spy)
+    cfg = dict(total_env_steps=64 * 15 * 2, checkpoint_interval=2)
+    plain = train(corpus, tmp_path / "plain", _config(**cfg), progress=False, log=lambda m: None)
+    commuted = train(corpus, tmp_path / "commuted", _config(commute=True, **cfg), progress=False,
+                     log=lambda m: None)
+    assert made == [("train", False), ("train", True)]
+    assert load_checkpoint(commuted).config.commute is True
+    a, b = load_checkpoint(plain).model, load_checkpoint(commuted).model
+    assert any(not torch.equal(a[k], b[k]) for k in a)
+
+
 def test_evaluation_environments_kept_by_the_caller_replay_exactly(craft_corpus, tmp_path,
                                                                     monkeypatch):
     """evaluate(envs=...) builds each environment once and gives the results a fresh one gives

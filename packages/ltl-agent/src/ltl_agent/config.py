@@ -109,6 +109,11 @@ class A2CConfig:
     """Symbol: show each training episode's formula with its propositions renamed by a random
     permutation (the env renames the actions back for the DFA), so 10,000 formulas train like
     up to 1.2 million with the same skeletons; evaluation never renames."""
+    commute: bool = False
+    """Show each training episode's ``&``/``|`` nodes with their operands in a random order
+    (``commute_operands`` of the envs, any domain): the tree network reads a binary node's
+    children in order, so ``a & F b`` and ``F b & a`` are two inputs to it for one formula;
+    evaluation shows the corpus's order."""
     train_mix: str = ""
     """A second corpus whose train split joins the training formulas (e.g. formulas the hardness
     filter rejects: ``ltl-datagen make --allow-constant --max-accept-ratio 1``); test splits stay

@@ -106,6 +106,8 @@ def model_and_corpus(
         corpus = f"{corpus} + {Path(str(config['train_mix'])).name}"
     if config.get("rename"):  # trained on renamed episodes: its own row
         corpus = f"{corpus}, renamed"
+    if config.get("commute"):  # trained on commuted operands: its own row
+        corpus = f"{corpus}, commuted"
     return model, corpus
 
 

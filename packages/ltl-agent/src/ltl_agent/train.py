@@ -157,6 +157,8 @@ def train(
                 f"{corpus_path} is a {corpus_domain(corpus)} corpus"
             )
         extra_env["rename_propositions"] = True
+    if config.commute:
+        extra_env["commute_operands"] = True
     env = make_env(corpus, "train", config.num_envs, model=config.model, seed=config.seed,
                    selection=config.selection, spec=ckpt.spec if ckpt is not None else None,
                    **extra_env)

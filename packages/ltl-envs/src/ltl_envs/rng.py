@@ -23,6 +23,8 @@ STREAM_MAP_CANDIDATE = 3
 STREAM_NOVEL_MAP_CANDIDATE = 4
 #: Symbol's proposition renaming (``rename_propositions=True``), one permutation per episode.
 STREAM_RENAME = 5
+#: Operand order of ``&``/``|`` nodes (``commute_operands=True``), one coin per node and episode.
+STREAM_COMMUTE = 6
 
 
 def mix64(x: np.ndarray) -> np.ndarray:

@@ -30,6 +30,14 @@ formulas with ``elements <= set_max_elements(k)``); ``"sequential"``: the k-th r
 environment order within a step) gets candidate ``k mod n``; a callable
 ``fn(rng: numpy.random.Generator, candidate_ids: numpy.ndarray) -> int`` returns a corpus row id
 (called once per resetting environment: a Python loop, so slower).
+
+**Commuted operands** (``commute_operands=True``, a training augmentation for every domain): each
+episode shows every ``&`` and ``|`` node of its tree with its two operands in an order drawn per
+episode and node (a fair coin each). The network reads a binary node's children in order, so
+``a & F b`` and ``F b & a`` are different inputs to it although they are one formula; the DFA,
+the rewards and ``info`` are untouched (the formula is the same, only its picture changes). Only
+``formula_children`` differs from the plain env's: the two child columns of a flipped node are
+swapped, which keeps every child after its parent (the order the network's plan relies on).
 """
 
 from __future__ import annotations
@@ -53,6 +61,9 @@ from . import checks, rng
 from .errors import ArgumentError, CorpusDomainError, CorpusError, LtlEnvsError, SelectionError
 from .formulas import FormulaBank
 from .rewards import decay_table, step_outcome
+
+#: Binary operators whose operands may be shown in either order (``commute_operands``).
+COMMUTATIVE = ("&", "|")
 
 Selection = str | Callable[[np.random.Generator, np.ndarray], int]
 
@@ -112,6 +123,7 @@ class FormulaVectorEnv(VectorEnv):
         render_mode: str | None = None,
         autoreset: bool = True,
         formula_view: str = "static",
+        commute_operands: bool = False,
         max_episode_steps: int | None = None,  # passed by gymnasium.make_vec; the horizon rules
     ) -> None:
         num_envs = checks.integer("num_envs", num_envs, lo=1)
@@ -135,6 +147,7 @@ class FormulaVectorEnv(VectorEnv):
                 f"render_mode {render_mode!r} is not supported by {self.env_name}; "
                 f"choose one of {self.metadata['render_modes'] or 'none'}"
             )
+        self.commute_operands = checks.flag("commute_operands", commute_operands)
         self.corpus = load_corpus(corpus, self.domain, self.env_name)
         self.horizon = horizon if horizon is not None else self.corpus.horizon
         self.num_envs = num_envs
@@ -150,6 +163,10 @@ class FormulaVectorEnv(VectorEnv):
             view=formula_view,
         )
         self.formula_view = formula_view
+        # kind id -> whether its operands commute (& and |), for commute_operands
+        vocab_size = max(self.vocabulary.values()) + 1
+        self._commutes = np.zeros(vocab_size, dtype=bool)
+        self._commutes[[self.vocabulary[op] for op in COMMUTATIVE]] = True
         self.max_nodes = self.bank.max_nodes
         self.num_formulas = self.bank.n
         self._max_elements: int | None = None
@@ -186,6 +203,8 @@ class FormulaVectorEnv(VectorEnv):
         self._kinds = np.zeros((n, self.max_nodes), dtype=np.int16)
         self._children = np.full((n, self.max_nodes, 2), -1, dtype=np.int16)
         self._mask = np.zeros((n, self.max_nodes), dtype=np.int8)
+        # commute_operands: per env and node, whether this episode shows its operands swapped
+        self._flip = np.zeros((n, self.max_nodes), dtype=bool)
 
     # ------------------------------------------------------------------ domain hooks
     def _make_vocabulary(self) -> dict[str, int]:
@@ -290,7 +309,8 @@ class FormulaVectorEnv(VectorEnv):
         self.q = new
         self.stay = out.stay
         if self.bank.view == "progressed":
-            self._kinds, self._children, self._mask = self.bank.trees(f, new)
+            self._kinds, children, self._mask = self.bank.trees(f, new)
+            self._children = self._commuted(self._kinds, children, self._flip)
         done = out.terminated
         info: dict[str, Any] = {
             "dfa_state": new.copy(),
@@ -330,10 +350,22 @@ class FormulaVectorEnv(VectorEnv):
         self.stay[idx] = 0
         self._needs_reset[idx] = False
         kinds, children, mask = self.bank.trees(pos, np.zeros(idx.size, dtype=np.int64))
+        if self.commute_operands:
+            u = rng.draws(self._seeds[idx], self._episode[idx], rng.STREAM_COMMUTE, self.max_nodes)
+            self._flip[idx] = (u & np.uint64(1)).astype(bool)
+            children = self._commuted(kinds, children, self._flip[idx])
         self._kinds[idx] = kinds
         self._children[idx] = children
         self._mask[idx] = mask
         self._reset_world(idx)
+
+    def _commuted(self, kinds: np.ndarray, children: np.ndarray, flip: np.ndarray) -> np.ndarray:
+        """``children`` with the operands of the commutative nodes marked in ``flip`` swapped
+        (the arrays as given when ``commute_operands`` is off)."""
+        if not self.commute_operands:
+            return children
+        swap = flip & self._commutes[kinds]
+        return np.where(swap[:, :, None], children[:, :, ::-1], children)
 
     def _draw_formulas(self, idx: np.ndarray) -> np.ndarray:
         cand = self._cand
