@@ -4,7 +4,8 @@
 
 Re-running continues where it stopped: a corpus whose shards exist is resumed (``ltl-datagen make
 --resume``), a run with a checkpoint is resumed (``ltl-agent train --resume``), a finished run is
-evaluated on every formula of every test split once (``eval.json`` next to its checkpoint; Craft
+evaluated, in its slot as soon as its training ends, on every formula of every test split once
+(``eval.json`` next to its checkpoint; Craft
 with several evaluation seeds, each on its own novel maps) and, for Symbol, on the hand-written
 formula families (``families.json``, from ``ltl-datagen families``). Runs
 go two at a time with one torch thread each (what two cores do best); ``--hours`` stops the
@@ -75,6 +76,8 @@ class Run:
 
 
 STEPS = 30_000_000
+#: The training recipe of the headline runs: propositions renamed and operands commuted.
+HEADLINE = {"rename": True, "commute": True}
 #: In the order they are started: the headline comparison first (ours vs the formula-blind agent).
 SYMBOL_RUNS = [
     Run("ours-s1", "symbol", "ours", 1, STEPS),
@@ -83,20 +86,24 @@ SYMBOL_RUNS = [
     # the proposition-renaming augmentation, measured against ours-s1/s2 at equal env steps
     Run("ours-rename-s1", "symbol", "ours", 1, STEPS, rename=True),
     Run("ours-rename-s2", "symbol", "ours", 2, STEPS, rename=True),
-    # commuted operands on top of renaming, measured against ours-rename-s1/s2 at equal steps
-    Run("ours-rename-commute-s1", "symbol", "ours", 1, STEPS, rename=True, commute=True),
-    Run("ours-s3", "symbol", "ours", 3, STEPS),
-    Run("no-structure-s1", "symbol", "no-structure", 1, STEPS),
-    Run("no-time-s1", "symbol", "no-time", 1, STEPS),
-    Run("progression-s1", "symbol", "progression", 1, STEPS),
-    Run("ours-mix-s1", "symbol", "ours", 1, STEPS, mix="symbol-easy"),
-    Run("ours-mix-s2", "symbol", "ours", 2, STEPS, mix="symbol-easy"),
-    Run("ours-paper-s1", "symbol-paper", "ours", 1, STEPS),
+    # the headline recipe from here on (both augmentations; chosen on test-1-10 over seeds, see
+    # packages/ltl-agent/README.md): commuted operands on top of renaming, then its seeds, the
+    # ablations trained the same way, and the paper-conditions control
+    Run("ours-rename-commute-s1", "symbol", "ours", 1, STEPS, **HEADLINE),
+    Run("ours-rename-commute-s2", "symbol", "ours", 2, STEPS, **HEADLINE),
+    Run("no-structure-rename-commute-s1", "symbol", "no-structure", 1, STEPS, **HEADLINE),
+    Run("no-time-rename-commute-s1", "symbol", "no-time", 1, STEPS, **HEADLINE),
+    Run("ours-rename-commute-s3", "symbol", "ours", 3, STEPS, **HEADLINE),
+    Run("ours-paper-rename-commute-s1", "symbol-paper", "ours", 1, STEPS, **HEADLINE),
+    Run("progression-rename-commute-s1", "symbol", "progression", 1, STEPS, **HEADLINE),
+    # formulas a constant sequence satisfies mixed into training (the absence and universality
+    # families, which the hardness filter keeps out of the corpus)
+    Run("ours-rename-commute-mix-s1", "symbol", "ours", 1, STEPS, mix="symbol-easy", **HEADLINE),
+    Run("no-structure-rename-commute-s2", "symbol", "no-structure", 2, STEPS, **HEADLINE),
+    Run("no-time-rename-commute-s2", "symbol", "no-time", 2, STEPS, **HEADLINE),
     Run("no-language-s2", "symbol", "no-language", 2, STEPS),
-    Run("no-structure-s2", "symbol", "no-structure", 2, STEPS),
-    Run("no-time-s2", "symbol", "no-time", 2, STEPS),
-    Run("progression-s2", "symbol", "progression", 2, STEPS),
-    Run("progression-s3", "symbol", "progression", 3, STEPS),
+    Run("progression-rename-commute-s2", "symbol", "progression", 2, STEPS, **HEADLINE),
+    Run("progression-rename-commute-s3", "symbol", "progression", 3, STEPS, **HEADLINE),
 ]
 CRAFT_STEPS = 20_000_000
 CRAFT_RUNS = [
@@ -178,6 +185,31 @@ def needs_eval(run: Run, results: str) -> bool:
     return json.loads(path.read_text()).get("env_steps") != state[0]
 
 
+@dataclass
+class Job:
+    """One process of the plan: a run's training, or one of its evaluations."""
+
+    run: Run
+    cmd: list[str]
+    kind: str  # "train" or "eval"
+
+
+def eval_jobs(run: Run, domain: str) -> list[Job]:
+    """The evaluations the finished ``run`` still lacks (none while it is unfinished)."""
+    jobs = []
+    for results, corpus in evaluations(domain):
+        if needs_eval(run, results):
+            cmd = ["ltl-agent", "eval", str(run.out), str(corpus or corpus_path(run.corpus)),
+                   "--seeds", EVAL_SEEDS[domain], "--json-out", str(run.out / results)]
+            jobs.append(Job(run, cmd, "eval"))
+    return jobs
+
+
+def evaluations(domain: str) -> list[tuple[str, Path | None]]:
+    """(results file, corpus or None for the run's own) of each evaluation of a finished run."""
+    return [("eval.json", None), *([("families.json", FAMILIES)] if domain == "symbol" else [])]
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("domain", choices=sorted(RUNS), help="which results")
@@ -194,12 +226,22 @@ def main() -> None:
     deadline = None if args.hours is None else time.time() + args.hours * 3600
     for name in dict.fromkeys([*(r.corpus for r in runs), *(r.mix for r in runs if r.mix)]):
         make_corpus(name, -1, args.dry_run)
+    if args.domain == "symbol" and not FAMILIES.exists():
+        cmd = ["ltl-datagen", "families", "-o", str(FAMILIES), *FAMILY_ARGS]
+        print("$", " ".join(cmd), flush=True)
+        if not args.dry_run:
+            subprocess.run(cmd, check=True)
     LOGS.mkdir(exist_ok=True)
     results_dir = ROOT / "results" / args.domain
     results_dir.mkdir(parents=True, exist_ok=True)
     env = dict(os.environ, OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
-    todo = [r for r in runs if (s := run_state(r)) is None or s[0] < s[1]]
-    running: dict[str, subprocess.Popen] = {}
+    # finished runs still lacking an evaluation first, then the trainings in plan order; a
+    # training that finishes puts its evaluations at the front, so each run is evaluated as soon
+    # as it is trained (a time-boxed session does not leave finished runs unevaluated)
+    todo: list[Job] = [j for r in runs for j in eval_jobs(r, args.domain)]
+    todo += [Job(r, train_command(r), "train") for r in runs
+             if (s := run_state(r)) is None or s[0] < s[1]]
+    running: dict[str, tuple[Job, subprocess.Popen]] = {}
     stopping = False
     asked = {"stop": False, "forward": False}
 
@@ -215,48 +257,38 @@ def main() -> None:
             stopping = True
             print("stopping: each training finishes its update and checkpoints", flush=True)
             if late or asked["forward"]:
-                for p in running.values():
+                for _job, p in running.values():
                     p.send_signal(signal.SIGINT)
         while todo and len(running) < args.jobs and not stopping:
-            run = todo.pop(0)
-            cmd = train_command(run)
-            print("$", " ".join(cmd), flush=True)
+            job = todo.pop(0)
+            print("$", " ".join(job.cmd), flush=True)
             if args.dry_run:
                 continue
-            log = log_path(run).open("a")
-            running[run.name] = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT,
-                                                 env=env, cwd=ROOT)
+            log = log_path(job.run).open("a")
+            key = f"{job.run.name}:{job.kind}:{job.cmd[-1]}"
+            running[key] = (job, subprocess.Popen(job.cmd, stdout=log, stderr=subprocess.STDOUT,
+                                                  env=env, cwd=ROOT))
         if stopping:
             todo.clear()
-        for name, p in list(running.items()):
-            if p.poll() is not None:
-                del running[name]
-                run = next(r for r in plan if r.name == name)
-                print(f"{name}: exit {p.returncode}, env steps {run_state(run)}", flush=True)
-                if p.returncode not in (0, 130):  # 130: stopped by the signal, checkpointed
-                    tail = log_path(run).read_text(errors="replace").splitlines()[-5:]
-                    print(f"  {name} failed; the end of {log_path(run)}:", *tail, sep="\n  ",
-                          flush=True)
+        for key, (job, p) in list(running.items()):
+            if p.poll() is None:
+                continue
+            del running[key]
+            run = job.run
+            print(f"{run.name} {job.kind}: exit {p.returncode}, env steps {run_state(run)}",
+                  flush=True)
+            if p.returncode not in (0, 130):  # 130: stopped by the signal, checkpointed
+                tail = log_path(run).read_text(errors="replace").splitlines()[-5:]
+                print(f"  {run.name} failed; the end of {log_path(run)}:", *tail, sep="\n  ",
+                      flush=True)
+            elif job.kind == "train" and not stopping:
+                todo[:0] = eval_jobs(run, args.domain)
         time.sleep(0.5 if args.dry_run else 10)
-    evaluations = [("eval.json", None)]
-    if args.domain == "symbol":
-        evaluations.append(("families.json", FAMILIES))
-        if not FAMILIES.exists():
-            cmd = ["ltl-datagen", "families", "-o", str(FAMILIES), *FAMILY_ARGS]
-            print("$", " ".join(cmd), flush=True)
-            if not args.dry_run:
-                subprocess.run(cmd, check=True)
-    for run in runs:
-        for results, corpus in evaluations:
-            if needs_eval(run, results) and not args.dry_run and not asked["stop"]:
-                cmd = ["ltl-agent", "eval", str(run.out), str(corpus or corpus_path(run.corpus)),
-                       "--seeds", EVAL_SEEDS[args.domain], "--json-out", str(run.out / results)]
-                print("$", " ".join(cmd), flush=True)
-                subprocess.run(cmd, check=True, env=env, cwd=ROOT)
-    for results, _ in evaluations:
+    for results, _ in evaluations(args.domain):
         done = [str(r.out) for r in plan if (r.out / results).exists()]
         if done:
             subprocess.run(["ltl-agent", "table", *done, "--results", results], check=False)
+
 
 if __name__ == "__main__":
     main()

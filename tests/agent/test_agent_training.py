@@ -305,6 +305,34 @@ def test_rename_trains_on_renamed_episodes_and_is_refused_for_craft(symbol_corpu
               log=lambda m: None)
 
 
+def test_a_run_trains_in_one_process_at_a_time(symbol_corpus, tmp_path):
+    """A second training of a run directory (new or --resume) is refused while one holds it, with
+    the holder's pid; once it lets go the run resumes; a refused new run leaves no folder."""
+    import os
+
+    from ltl_agent.checkpoint import hold_run
+
+    run = train(symbol_corpus, tmp_path / "run", _config(), progress=False, log=lambda m: None,
+                stop_after=2)
+    with hold_run(run):
+        with pytest.raises(CheckpointError, match=rf"another process \(pid {os.getpid()}\)"):
+            train(symbol_corpus, run, resume=True, progress=False, log=lambda m: None)
+        assert load_checkpoint(run).counters["update"] == 2
+    train(symbol_corpus, run, resume=True, progress=False, log=lambda m: None, stop_after=1)
+    assert load_checkpoint(run).counters["update"] == 3
+    fresh = tmp_path / "fresh"
+    fresh.mkdir()
+    # two new runs started into one folder at once
+    with hold_run(fresh), pytest.raises(CheckpointError, match="another process"):
+        train(symbol_corpus, fresh, _config(), progress=False, log=lambda m: None)
+    with pytest.raises(ConfigError):
+        train(symbol_corpus, tmp_path / "bad", _config(model="nope"), progress=False,
+              log=lambda m: None)
+    assert not (tmp_path / "bad").exists()
+    # the lock file a finished training leaves does not make its folder "not empty"
+    train(symbol_corpus, fresh, _config(), progress=False, log=lambda m: None, stop_after=1)
+
+
 def test_commute_trains_on_commuted_operands_in_either_domain(tmp_path, monkeypatch):
     """commute=True reaches the training env (and only it) and changes what is learned; the
     formulas hold & and |, which the shared fixture corpus lacks."""

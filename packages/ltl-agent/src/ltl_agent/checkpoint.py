@@ -8,7 +8,11 @@ crash mid-write leaves the previous checkpoint intact.
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
 import json
+import os
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -25,6 +29,34 @@ from .models import Agent, EnvSpec, build_agent
 
 FORMAT = "ltl-agent-checkpoint/1"
 CHECKPOINT = "checkpoint.safetensors"
+#: The file a training holds locked in its run directory (see :func:`hold_run`).
+LOCK = ".lock"
+
+
+@contextlib.contextmanager
+def hold_run(out: Path) -> Iterator[None]:
+    """Hold ``out`` for one training at a time: a second ``train`` or ``--resume`` of the same
+    run (a second shell, a second ``scripts/paper.py``) would interleave two processes'
+    checkpoints and logs, so it is refused with the holder's pid instead.
+
+    An advisory ``flock`` on ``out/.lock``: the kernel releases it when the holder exits, even by
+    a crash or ``kill -9``, so a leftover file never blocks a later run.
+    """
+    fd = os.open(out / LOCK, os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.pread(fd, 32, 0).decode(errors="replace").strip() or "?"
+            raise CheckpointError(
+                f"{out} is being trained by another process (pid {holder}); wait for it or stop "
+                "it (Ctrl-C checkpoints) before training this run again"
+            ) from None
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+        yield
+    finally:
+        os.close(fd)
 
 
 @dataclass

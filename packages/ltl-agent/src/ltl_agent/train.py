@@ -27,7 +27,7 @@ from tqdm import tqdm
 
 from ltl_datagen.corpus import read_corpus, with_extra_training
 
-from .checkpoint import load_checkpoint, restore_optimizer, save_checkpoint
+from .checkpoint import LOCK, hold_run, load_checkpoint, restore_optimizer, save_checkpoint
 from .config import A2CConfig
 from .curriculum import Curriculum
 from .envs import check_corpus, corpus_domain, make_env
@@ -123,9 +123,32 @@ def train(
     (for time-boxed sessions and the resume tests). A Ctrl-C finishes the update, saves a
     checkpoint and then raises ``KeyboardInterrupt``. ``total_env_steps`` with ``resume`` extends
     (or shortens) the run; the learning-rate drop moves with it, since it sits at a fraction of
-    training.
+    training. One process at a time trains a run directory (:func:`~.checkpoint.hold_run`).
     """
     out = Path(out)
+    created = False
+    if not resume:
+        _check_new_run_dir(out)
+        created = not out.exists()
+        out.mkdir(parents=True, exist_ok=True)
+    elif not out.is_dir():
+        load_checkpoint(out)  # its error: no such run
+    try:
+        with hold_run(out):
+            return _train(corpus_path, out, config, resume, progress, log, stop_after,
+                          total_env_steps)
+    except BaseException:
+        # a new run refused before it wrote anything (bad config, corpus, ...) leaves no folder
+        if created and [p.name for p in out.iterdir()] == [LOCK]:
+            (out / LOCK).unlink()
+            out.rmdir()
+        raise
+
+
+def _train(
+    corpus_path: str | Path, out: Path, config: A2CConfig | None, resume: bool, progress: bool,
+    log: Any, stop_after: int | None, total_env_steps: int | None,
+) -> Path:
     ckpt = None
     if resume:
         ckpt = load_checkpoint(out)
@@ -296,7 +319,7 @@ def _check_new_run_dir(out: Path) -> None:
         raise CheckpointError(f"--out {out} is a file; give a directory for the run")
     if (out / "checkpoint.safetensors").exists():
         raise CheckpointError(f"{out} already holds a run; pass --resume {out} or pick a new --out")
-    if out.is_dir() and any(out.iterdir()):
+    if out.is_dir() and any(p.name != LOCK for p in out.iterdir()):
         raise CheckpointError(
             f"{out} is not empty and holds no checkpoint to resume (a run that crashed before "
             "its first checkpoint, or other files); pick a new --out or empty it"
