@@ -91,9 +91,9 @@ SYMBOL_RUNS = [
     # ablations trained the same way, and the paper-conditions control
     Run("ours-rename-commute-s1", "symbol", "ours", 1, STEPS, **HEADLINE),
     Run("ours-rename-commute-s2", "symbol", "ours", 2, STEPS, **HEADLINE),
+    Run("ours-rename-commute-s3", "symbol", "ours", 3, STEPS, **HEADLINE),
     Run("no-structure-rename-commute-s1", "symbol", "no-structure", 1, STEPS, **HEADLINE),
     Run("no-time-rename-commute-s1", "symbol", "no-time", 1, STEPS, **HEADLINE),
-    Run("ours-rename-commute-s3", "symbol", "ours", 3, STEPS, **HEADLINE),
     Run("ours-paper-rename-commute-s1", "symbol-paper", "ours", 1, STEPS, **HEADLINE),
     Run("progression-rename-commute-s1", "symbol", "progression", 1, STEPS, **HEADLINE),
     # formulas a constant sequence satisfies mixed into training (the absence and universality
