@@ -64,6 +64,8 @@ class Run:
     """Symbol: propositions renamed per training episode (A2CConfig.rename)."""
     commute: bool = False
     """Operands of & and | shown in a random order per training episode (A2CConfig.commute)."""
+    clock: bool = False
+    """The observation shows the step number (A2CConfig.clock; not in the paper)."""
 
     @property
     def domain(self) -> str:
@@ -92,6 +94,10 @@ SYMBOL_RUNS = [
     Run("ours-rename-commute-s1", "symbol", "ours", 1, STEPS, **HEADLINE),
     Run("ours-rename-commute-s2", "symbol", "ours", 2, STEPS, **HEADLINE),
     Run("ours-rename-commute-s3", "symbol", "ours", 3, STEPS, **HEADLINE),
+    # the step number in the observation (test-1-10 failures of ours-rename-s1: 80 of 167 reach
+    # an accepting state early, mostly at step 1, and leave it; formulas such as c U (G !c & X c)
+    # need the last step found by counting)
+    Run("ours-rename-commute-clock-s1", "symbol", "ours", 1, STEPS, clock=True, **HEADLINE),
     Run("no-structure-rename-commute-s1", "symbol", "no-structure", 1, STEPS, **HEADLINE),
     Run("no-time-rename-commute-s1", "symbol", "no-time", 1, STEPS, **HEADLINE),
     Run("ours-paper-rename-commute-s1", "symbol-paper", "ours", 1, STEPS, **HEADLINE),
@@ -171,7 +177,8 @@ def train_command(run: Run) -> list[str]:
             "--set", "threads=1",
             *(["--set", f"train_mix={corpus_path(run.mix).relative_to(ROOT)}"] if run.mix else []),
             *(["--set", "rename=true"] if run.rename else []),
-            *(["--set", "commute=true"] if run.commute else [])]
+            *(["--set", "commute=true"] if run.commute else []),
+            *(["--set", "clock=true"] if run.clock else [])]
 
 
 def needs_eval(run: Run, results: str) -> bool:

@@ -363,6 +363,29 @@ def test_commute_trains_on_commuted_operands_in_either_domain(tmp_path, monkeypa
     assert any(not torch.equal(a[k], b[k]) for k in a)
 
 
+def test_clock_reaches_training_and_evaluation_and_the_encoder_reads_it(symbol_corpus, tmp_path):
+    """clock=True: the agent trains on envs showing the clock, its checkpoint's spec says so, the
+    observation encoder is wider by the clock, and evaluation builds envs that show it (an agent
+    trained without it evaluates without it)."""
+    from ltl_agent.envs import make_env
+
+    cfg = dict(total_env_steps=64 * 15 * 2, checkpoint_interval=2)
+    run = train(symbol_corpus, tmp_path / "clock", _config(clock=True, **cfg), progress=False,
+                log=lambda m: None)
+    plain = train(symbol_corpus, tmp_path / "plain", _config(**cfg), progress=False,
+                  log=lambda m: None)
+    ckpt, base = load_checkpoint(run), load_checkpoint(plain)
+    assert ckpt.config.clock is True and ckpt.spec.obs["clock"] == [16]
+    assert "clock" not in base.spec.obs
+    agent = ckpt.agent()
+    assert agent.encoder.size == base.agent().encoder.size + 16
+    corpus = read_corpus(symbol_corpus)
+    assert make_env(corpus, "test-1-10", 2, spec=ckpt.spec).clock is True
+    assert make_env(corpus, "test-1-10", 2, spec=base.spec).clock is False
+    (result,) = evaluate(agent, corpus, splits=["test-1-10"])
+    assert result.formulas == len(corpus.split_indices("test-1-10"))
+
+
 def test_evaluation_environments_kept_by_the_caller_replay_exactly(craft_corpus, tmp_path,
                                                                     monkeypatch):
     """evaluate(envs=...) builds each environment once and gives the results a fresh one gives

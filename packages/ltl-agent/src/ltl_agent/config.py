@@ -114,6 +114,10 @@ class A2CConfig:
     (``commute_operands`` of the envs, any domain): the tree network reads a binary node's
     children in order, so ``a & F b`` and ``F b & a`` are two inputs to it for one formula;
     evaluation shows the corpus's order."""
+    clock: bool = False
+    """Not in the paper: the env's observation gains ``clock`` (one-hot of the steps taken), which
+    every model's observation encoder reads with the rest; the agent then need not count out the
+    horizon to act at the step a formula's end requires. Training and evaluation both show it."""
     train_mix: str = ""
     """A second corpus whose train split joins the training formulas (e.g. formulas the hardness
     filter rejects: ``ltl-datagen make --allow-constant --max-accept-ratio 1``); test splits stay

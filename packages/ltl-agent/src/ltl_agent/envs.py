@@ -41,9 +41,11 @@ def make_env(
     """The native batched env (Symbol or Craft, read from the corpus) for ``split``, showing the
     formula as ``model`` reads it (:func:`formula_view`). ``spec``: the EnvSpec of the agent that
     will act, whose observation keys the env then shows (a Craft agent trained without the
-    ``lookahead`` observation gets none)."""
+    ``lookahead`` observation gets none; one trained with the ``clock`` gets it)."""
     import ltl_envs
 
+    if spec is not None:
+        kwargs.setdefault("clock", "clock" in spec.obs)
     domain = corpus_domain(corpus)
     if domain == "symbol":
         cls = ltl_envs.SymbolVectorEnv

@@ -108,6 +108,8 @@ def model_and_corpus(
         corpus = f"{corpus}, renamed"
     if config.get("commute"):  # trained on commuted operands: its own row
         corpus = f"{corpus}, commuted"
+    if config.get("clock"):  # observed the step number: its own row
+        corpus = f"{corpus}, clock"
     return model, corpus
 
 

@@ -182,6 +182,8 @@ def _train(
         extra_env["rename_propositions"] = True
     if config.commute:
         extra_env["commute_operands"] = True
+    if config.clock:
+        extra_env["clock"] = True
     env = make_env(corpus, "train", config.num_envs, model=config.model, seed=config.seed,
                    selection=config.selection, spec=ckpt.spec if ckpt is not None else None,
                    **extra_env)

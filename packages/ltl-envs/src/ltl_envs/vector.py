@@ -38,6 +38,12 @@ episode and node (a fair coin each). The network reads a binary node's children 
 the rewards and ``info`` are untouched (the formula is the same, only its picture changes). Only
 ``formula_children`` differs from the plain env's: the two child columns of a flipped node are
 swapped, which keeps every child after its parent (the order the network's plan relies on).
+
+**Clock** (``clock=True``, not in the paper): the observation gains ``clock``, a one-hot int8
+``(horizon + 1,)`` of the steps taken so far (index 0 at reset, ``horizon`` in a final
+observation). Success is judged at the horizon, and many hard LTLf formulas are satisfied only by
+acting at the right step (``c U (G !c & X c)``: c until the last step, then not c), which an agent
+that sees only the last valuation must count out in its recurrent state.
 """
 
 from __future__ import annotations
@@ -124,6 +130,7 @@ class FormulaVectorEnv(VectorEnv):
         autoreset: bool = True,
         formula_view: str = "static",
         commute_operands: bool = False,
+        clock: bool = False,
         max_episode_steps: int | None = None,  # passed by gymnasium.make_vec; the horizon rules
     ) -> None:
         num_envs = checks.integer("num_envs", num_envs, lo=1)
@@ -148,6 +155,7 @@ class FormulaVectorEnv(VectorEnv):
                 f"choose one of {self.metadata['render_modes'] or 'none'}"
             )
         self.commute_operands = checks.flag("commute_operands", commute_operands)
+        self.clock = checks.flag("clock", clock)
         self.corpus = load_corpus(corpus, self.domain, self.env_name)
         self.horizon = horizon if horizon is not None else self.corpus.horizon
         self.num_envs = num_envs
@@ -183,6 +191,7 @@ class FormulaVectorEnv(VectorEnv):
                     -1, self.max_nodes - 1, (self.max_nodes, 2), np.int16
                 ),
                 "formula_mask": gym.spaces.MultiBinary(self.max_nodes),
+                **({"clock": gym.spaces.MultiBinary(self.horizon + 1)} if self.clock else {}),
                 **self._domain_spaces(),
             }
         )
@@ -391,12 +400,17 @@ class FormulaVectorEnv(VectorEnv):
         return out
 
     def _observation(self) -> dict[str, np.ndarray]:
-        return {
+        obs = {
             "formula_kinds": self._kinds.copy(),
             "formula_children": self._children.copy(),
             "formula_mask": self._mask.copy(),
-            **self._domain_obs(),
         }
+        if self.clock:
+            tick = np.zeros((self.num_envs, self.horizon + 1), dtype=np.int8)
+            tick[np.arange(self.num_envs), np.minimum(self.t, self.horizon)] = 1
+            obs["clock"] = tick
+        obs.update(self._domain_obs())
+        return obs
 
     # ------------------------------------------------------------------ conveniences
     def formula(self, env_index: int = 0) -> Formula:
