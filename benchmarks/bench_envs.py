@@ -3,7 +3,8 @@
 Prints ONE JSON line. Each figure is env steps per second on one core (the batched env and a loop
 over single envs of the same formulas, measured in the same run, with their ratio). Craft is
 measured cold (map pools and exact planning for every formula built during the timed run, i.e.
-amortised) and warm (pools already built).
+amortised; in a fresh DFA and pool cache) and warm (pools already built); ``pool_build_cached_s``
+is what a second process (a ``--resume``) spends on the same pools, read from the disk cache.
 
     python benchmarks/bench_envs.py [--envs 1024] [--seconds 3]
 """
@@ -72,6 +73,7 @@ def main() -> None:
     n, sec = args.envs, args.seconds
     out: dict[str, object] = {"num_envs": n}
     with tempfile.TemporaryDirectory() as tmp:
+        os.environ["LTL_DFA_CACHE"] = os.path.join(tmp, "cache")  # cold means cold
         sym = os.path.join(tmp, "symbol.parquet")
         write_formula_list(sym, {"train": SYMBOL_FORMULAS}, SYMBOL)
         craft = os.path.join(tmp, "craft.parquet")
@@ -100,6 +102,11 @@ def main() -> None:
         cold_s = time.perf_counter() - cold_t0
         cold = steps / cold_s
         searches = cenv.maps.searches
+        t0 = time.perf_counter()
+        again = CraftVectorEnv(craft, "train", n, seed=0)
+        again._ensure_pools(np.arange(again.num_formulas))  # what the first resets would build
+        cached_s = time.perf_counter() - t0
+        assert again.maps.searches == 0, "the pools were searched again"
         warm = rate_vector(cenv, lambda: rng.integers(0, 5, n), sec)
         loop_envs = [CraftEnv(craft, "train") for _ in range(min(n, 64))]
         for e in loop_envs:  # share the already built pools (same map_seed): a fair warm loop
@@ -107,7 +114,8 @@ def main() -> None:
         closs = rate_loop(loop_envs, lambda r: int(r.integers(0, 5)), sec / 2)
         out["craft"] = {
             "formulas": cenv.num_formulas, "unsolvable_formulas": len(cenv.unsolvable),
-            "pool_build_s": round(planning_s, 2), "cold_steps": steps,
+            "pool_build_s": round(planning_s, 2),
+            "pool_build_cached_s": round(cached_s, 3), "cold_steps": steps,
             "cold_steps_per_s_incl_planning": round(cold), "cold_seconds": round(cold_s, 2),
             "planner_searches": searches, "world_graphs": len(cenv.maps._graphs),
             "vector_steps_per_s": round(warm), "python_loop_steps_per_s": round(closs),

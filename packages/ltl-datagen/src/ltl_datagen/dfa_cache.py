@@ -12,6 +12,9 @@ Where: ``$LTL_DFA_CACHE`` if set (``off`` disables the cache), else ``$XDG_CACHE
 a hash of both, written atomically; it is read with ``allow_pickle=False`` (plain arrays only) and
 checked: a file that cannot be read or that holds another formula's DFA is recompiled and replaced,
 with a warning.
+
+:func:`load_arrays` and :func:`store_arrays` are that discipline for any other derived arrays kept
+in the same folder (ltl-envs keeps the Craft map pools there, under ``pools/``).
 """
 
 from __future__ import annotations
@@ -63,20 +66,38 @@ def _compile(text: str, propositions: tuple[str, ...], folder: Path) -> DFA:
         if dfa is not None:
             return dfa
     dfa = compile_formula(text, propositions)
-    try:
-        atomic_write(path, lambda tmp: tmp.write_bytes(_encode(text, dfa)))
-    except OSError as exc:  # a read-only or full disk: compiling still works; say so
-        warnings.warn(f"DFA cache {folder}: cannot write ({exc.strerror or exc}); "
-                      "set LTL_DFA_CACHE to another folder or to 'off'", stacklevel=2)
+    store_arrays(path, {"formula": np.array(text),
+                        "propositions": np.array(dfa.propositions, dtype=str),
+                        "table": dfa.table, "accepting": dfa.accepting})
     return dfa
 
 
-def _encode(text: str, dfa: DFA) -> bytes:
+def store_arrays(path: Path, arrays: dict[str, np.ndarray]) -> None:
+    """Write ``arrays`` as one compressed ``.npz`` atomically. A cache that cannot be written (a
+    read-only or full disk) only costs the recomputation next time: warn, don't fail."""
     buf = io.BytesIO()
-    np.savez_compressed(buf, formula=np.array(text),
-                        propositions=np.array(dfa.propositions, dtype=str),
-                        table=dfa.table, accepting=dfa.accepting)
-    return buf.getvalue()
+    np.savez_compressed(buf, **arrays)
+    try:
+        atomic_write(path, lambda tmp: tmp.write_bytes(buf.getvalue()))
+    except OSError as exc:
+        warnings.warn(f"cache {path.parent}: cannot write ({exc.strerror or exc}); "
+                      "set LTL_DFA_CACHE to another folder or to 'off'", stacklevel=3)
+
+
+def load_arrays(path: Path, identity: str) -> dict[str, np.ndarray] | None:
+    """The arrays of a file :func:`store_arrays` wrote with ``identity`` in its ``identity``
+    entry, or None (with a warning) when it cannot be read or describes something else: a
+    cache file is checked, never trusted. Read without pickle."""
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            arrays = {k: z[k] for k in z.files}
+        if str(arrays.get("identity", "")) == identity:
+            return arrays
+        why = "it holds something else"
+    except Exception as exc:  # any unreadable file is recomputed, never trusted
+        why = f"it cannot be read ({type(exc).__name__}: {exc})"
+    warnings.warn(f"cache file {path}: {why}; recomputing and replacing it", stacklevel=3)
+    return None
 
 
 def _read(path: Path, text: str, props: tuple[str, ...]) -> DFA | None:
