@@ -100,7 +100,8 @@ SYMBOL_RUNS = [
     Run("ours-rename-commute-clock-s1", "symbol", "ours", 1, STEPS, clock=True, **HEADLINE),
     Run("no-structure-rename-commute-s1", "symbol", "no-structure", 1, STEPS, **HEADLINE),
     Run("no-time-rename-commute-s1", "symbol", "no-time", 1, STEPS, **HEADLINE),
-    Run("ours-paper-rename-commute-s1", "symbol-paper", "ours", 1, STEPS, **HEADLINE),
+    # the like-for-like control: the paper's method (no augmentation) on the paper's conditions
+    Run("ours-paper-s1", "symbol-paper", "ours", 1, STEPS),
     Run("progression-rename-commute-s1", "symbol", "progression", 1, STEPS, **HEADLINE),
     # formulas a constant sequence satisfies mixed into training (the absence and universality
     # families, which the hardness filter keeps out of the corpus)
