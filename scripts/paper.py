@@ -66,6 +66,8 @@ class Run:
     """Operands of & and | shown in a random order per training episode (A2CConfig.commute)."""
     clock: bool = False
     """The observation shows the step number (A2CConfig.clock; not in the paper)."""
+    settings: tuple[str, ...] = ()
+    """Further ``--set KEY=VALUE`` of the training (a screened setting such as ``hidden=128``)."""
 
     @property
     def domain(self) -> str:
@@ -93,11 +95,15 @@ SYMBOL_RUNS = [
     # ablations trained the same way, and the paper-conditions control
     Run("ours-rename-commute-s1", "symbol", "ours", 1, STEPS, **HEADLINE),
     Run("ours-rename-commute-s2", "symbol", "ours", 2, STEPS, **HEADLINE),
-    Run("ours-rename-commute-s3", "symbol", "ours", 3, STEPS, **HEADLINE),
     # the step number in the observation (test-1-10 failures of ours-rename-s1: 80 of 167 reach
     # an accepting state early, mostly at step 1, and leave it; formulas such as c U (G !c & X c)
     # need the last step found by counting)
     Run("ours-rename-commute-clock-s1", "symbol", "ours", 1, STEPS, clock=True, **HEADLINE),
+    # twice the sub-networks' width (the paper's 64 is its Symbol setting; test-1-10 is lost on
+    # new skeletons, where capacity may matter)
+    Run("ours-rename-commute-h128-s1", "symbol", "ours", 1, STEPS, settings=("hidden=128",),
+        **HEADLINE),
+    Run("ours-rename-commute-s3", "symbol", "ours", 3, STEPS, **HEADLINE),
     Run("no-structure-rename-commute-s1", "symbol", "no-structure", 1, STEPS, **HEADLINE),
     Run("no-time-rename-commute-s1", "symbol", "no-time", 1, STEPS, **HEADLINE),
     # the like-for-like control: the paper's method (no augmentation) on the paper's conditions
@@ -179,7 +185,8 @@ def train_command(run: Run) -> list[str]:
             *(["--set", f"train_mix={corpus_path(run.mix).relative_to(ROOT)}"] if run.mix else []),
             *(["--set", "rename=true"] if run.rename else []),
             *(["--set", "commute=true"] if run.commute else []),
-            *(["--set", "clock=true"] if run.clock else [])]
+            *(["--set", "clock=true"] if run.clock else []),
+            *[x for kv in run.settings for x in ("--set", kv)]]
 
 
 def needs_eval(run: Run, results: str) -> bool:

@@ -40,12 +40,13 @@ def _finished_run(paper, name: str, steps: int) -> None:
 
 
 def test_a_runs_recipe_becomes_its_training_settings(paper):
-    run = paper.Run("x", "tiny", "ours", 3, 1000, mix="tiny", clock=True, **paper.HEADLINE)
+    run = paper.Run("x", "tiny", "ours", 3, 1000, mix="tiny", clock=True, settings=("hidden=8",),
+                    **paper.HEADLINE)
     cmd = paper.train_command(run)
     assert cmd[:3] == ["ltl-agent", "train", str(paper.CORPORA / "tiny.parquet")]
     pairs = {cmd[i + 1] for i, a in enumerate(cmd) if a == "--set"}
     assert pairs == {"threads=1", "train_mix=corpora/tiny.parquet", "rename=true",
-                     "commute=true", "clock=true"}
+                     "commute=true", "clock=true", "hidden=8"}
     assert cmd[cmd.index("--seed") + 1] == "3" and cmd[cmd.index("--model") + 1] == "ours"
     _finished_run(paper, "x", 16 * 15)
     assert paper.train_command(run)[3:5] == ["--resume", str(run.out)]

@@ -15,9 +15,17 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from .config import A2CConfig
 from .errors import CheckpointError, MetricsError
 from .metrics import read_metrics
 
+#: Learning settings that make a run a different recipe when changed from A2CConfig's defaults
+#: (its own table row, labelled ``name=value``); seeds, threads, logging and paths do not.
+RECIPE_FIELDS = (
+    "hidden", "message", "embedding", "num_envs", "rollout_steps", "lr", "lr_decay_at",
+    "lr_decay", "gamma", "gae_lambda", "entropy_coef", "value_coef", "max_grad_norm",
+    "curriculum",
+)
 #: The split the sample-efficiency column follows, and the success it waits for.
 EFFICIENCY_SPLIT = "test-1-10"
 EFFICIENCY_TARGET = 0.9
@@ -110,6 +118,10 @@ def model_and_corpus(
         corpus = f"{corpus}, commuted"
     if config.get("clock"):  # observed the step number: its own row
         corpus = f"{corpus}, clock"
+    defaults = A2CConfig()
+    for name in RECIPE_FIELDS:  # another learning setting: its own row, named by the change
+        if name in config and config[name] != getattr(defaults, name):
+            corpus = f"{corpus}, {name}={config[name]}"
     return model, corpus
 
 
