@@ -10,6 +10,8 @@ it prints, per construct, how many formulas have it and the run's success on the
 * ``last-only``: a subformula that can hold only at the last position of a trace (``G !c & X c``:
   X is weak, so it holds at the end and nowhere else), found with Spot as ``phi & X[!] 1`` being
   unsatisfiable; executing such a formula means acting at the right step;
+* ``near-end``: one that can hold only in the last three positions, but not only in the last
+  (``G !e & X X e``; ``phi & X[!] X[!] X[!] 1`` unsatisfiable);
 * ``unsat`` / ``valid``: a subformula that no trace / every trace satisfies;
 * ``U``, ``|``, ``&``, ``X``, ``F``, ``G``: the operator occurs.
 
@@ -35,7 +37,8 @@ OPERATORS = ("U", "|", "&", "X", "F", "G")
 
 @functools.cache
 def subformula_kind(text: str) -> str:
-    """``unsat``, ``valid``, ``last-only`` or ``ok`` for one subformula (LTLf, Spot)."""
+    """``unsat``, ``valid``, ``last-only``, ``near-end`` or ``ok`` for one subformula (LTLf,
+    Spot)."""
 
     def empty(t: str) -> bool:
         return spot.translate(spot.from_ltlf(spot.formula(t)), "small").is_empty()
@@ -46,6 +49,8 @@ def subformula_kind(text: str) -> str:
         return "valid"
     if empty(f"({text}) & X[!] 1"):
         return "last-only"
+    if empty(f"({text}) & X[!] X[!] X[!] 1"):
+        return "near-end"
     return "ok"
 
 
