@@ -188,7 +188,12 @@ def _interruptible(fn, *args, **kwargs) -> None:
 @click.option("--per-formula", type=click.Path(dir_okay=False), default=None,
               help="Also write one CSV row per episode: split, seed, formula_id, success, steps "
                    "(to the first accepting state, -1 if never), shortest (Craft's plan).")
-def eval_cmd(run, corpus, seeds, splits, num_envs, max_formulas, json_out, per_formula) -> None:
+@click.option("--views", type=click.IntRange(min=1), default=1, show_default=True,
+              help="Symbol: act on this many equivalent views of each formula at once (renamed "
+                   "and/or commuted, as the run trained), logits averaged; 1 is the standard "
+                   "protocol.")
+def eval_cmd(run, corpus, seeds, splits, num_envs, max_formulas, json_out, per_formula,
+             views) -> None:
     """Success rate (95% Wilson CI) per split of the deterministic policy of RUN on CORPUS."""
 
     from ltl_datagen.corpus import read_corpus
@@ -217,7 +222,8 @@ def eval_cmd(run, corpus, seeds, splits, num_envs, max_formulas, json_out, per_f
                                  param_hint="--seeds") from None
     if not seed_list:
         raise click.BadParameter("give at least one seed", param_hint="--seeds")
-    results = _run(evaluate, agent, data, list(splits) or None, seed_list, num_envs, max_formulas)
+    results = _run(evaluate, agent, data, list(splits) or None, seed_list, num_envs, max_formulas,
+                   views=views)
     click.echo(f"{'split':<12} {'seed':>4} {'n':>6} {'success':>8} {'95% CI':>17} "
                f"{'steps':>6} {'gap':>6}")
     for r in results:
@@ -226,6 +232,7 @@ def eval_cmd(run, corpus, seeds, splits, num_envs, max_formulas, json_out, per_f
                    f"[{r.ci_low:.3f}, {r.ci_high:.3f}] {r.mean_steps:6.2f} {gap:>6}")
     payload = {"run": str(run), "corpus": str(corpus), "model": ckpt.config.model,
                "update": ckpt.counters.get("update"), "env_steps": ckpt.counters.get("env_steps"),
+               **({"views": views} if views > 1 else {}),
                "results": [r.to_dict() for r in results]}
     _run(atomic_write_text, path, json.dumps(payload, indent=2) + "\n")
     click.echo(f"wrote {path}")

@@ -161,9 +161,11 @@ def evaluate(
     num_envs: int = 256,
     max_formulas: int = 0,
     envs: dict | None = None,
+    views: int = 1,
 ) -> list[SplitResult]:
     """:func:`evaluate_split` for each split (default: every test split) and seed (``envs``:
-    see there)."""
+    see there); ``views > 1``: :func:`ltl_agent.views.evaluate_views` instead (Symbol, a run
+    trained with renaming or commuted operands)."""
     if num_envs < 1 or max_formulas < 0 or any(s < 0 for s in seeds) or not seeds:
         raise LtlAgentError(
             f"evaluation needs num_envs >= 1, max_formulas >= 0 and at least one seed, all seeds "
@@ -171,6 +173,12 @@ def evaluate(
         )
     splits = splits or [s for s in corpus.splits if s != "train"] or ["train"]
     check_corpus(corpus, agent.spec.domain)
+    if views != 1:
+        from .views import check_views, evaluate_views
+
+        check_views(agent, views)
+        return [evaluate_views(agent, corpus, s, views, seed, num_envs, max_formulas)
+                for seed in seeds for s in splits]
     return [
         evaluate_split(agent, corpus, s, seed, num_envs, max_formulas, envs)
         for seed in seeds

@@ -118,6 +118,8 @@ def model_and_corpus(
         corpus = f"{corpus}, commuted"
     if config.get("clock"):  # observed the step number: its own row
         corpus = f"{corpus}, clock"
+    if results.get("views"):  # evaluated on a view ensemble (ltl-agent eval --views): its own row
+        corpus = f"{corpus}, {int(results['views'])} views"
     defaults = A2CConfig()
     for name in RECIPE_FIELDS:  # another learning setting: its own row, named by the change
         if name in config and config[name] != getattr(defaults, name):
