@@ -212,17 +212,28 @@ class Job:
 def eval_jobs(run: Run, domain: str) -> list[Job]:
     """The evaluations the finished ``run`` still lacks (none while it is unfinished)."""
     jobs = []
-    for results, corpus in evaluations(domain):
+    for results, corpus, extra in evaluations(domain, run):
         if needs_eval(run, results):
             cmd = ["ltl-agent", "eval", str(run.out), str(corpus or corpus_path(run.corpus)),
-                   "--seeds", EVAL_SEEDS[domain], "--json-out", str(run.out / results)]
+                   "--seeds", EVAL_SEEDS[domain], *extra, "--json-out", str(run.out / results)]
             jobs.append(Job(run, cmd, "eval"))
     return jobs
 
 
-def evaluations(domain: str) -> list[tuple[str, Path | None]]:
-    """(results file, corpus or None for the run's own) of each evaluation of a finished run."""
-    return [("eval.json", None), *([("families.json", FAMILIES)] if domain == "symbol" else [])]
+#: ``ltl-agent eval --views``: the view ensemble of Symbol runs trained on views (chosen on
+#: test-1-10: ours-rename-s2 scored 0.834 / 0.865 / 0.877 / 0.878 / 0.877 with 1 / 4 / 8 / 16 / 32)
+VIEWS = 16
+
+
+def evaluations(domain: str, run: Run | None = None) -> list[tuple[str, Path | None, list[str]]]:
+    """(results file, corpus or None for the run's own, extra ``ltl-agent eval`` arguments) of
+    each evaluation of a finished run (``run`` None: every kind of evaluation of the domain)."""
+    out: list[tuple[str, Path | None, list[str]]] = [("eval.json", None, [])]
+    if domain == "symbol":
+        out.append(("families.json", FAMILIES, []))
+        if run is None or ((run.rename or run.commute) and run.model != "progression"):
+            out.append((f"eval-views{VIEWS}.json", None, ["--views", str(VIEWS)]))
+    return out
 
 
 def main() -> None:
@@ -299,7 +310,7 @@ def main() -> None:
             elif job.kind == "train" and not stopping:
                 todo[:0] = eval_jobs(run, args.domain)
         time.sleep(0.5 if args.dry_run else 10)
-    for results, _ in evaluations(args.domain):
+    for results, _, _ in evaluations(args.domain):
         done = [str(r.out) for r in plan if (r.out / results).exists()]
         if done:
             subprocess.run(["ltl-agent", "table", *done, "--results", results], check=False)
