@@ -96,7 +96,9 @@ def test_unknown_run_names_are_refused(paper, monkeypatch):
 
 
 def test_runs_trained_on_views_are_also_evaluated_on_a_view_ensemble(paper):
-    names = lambda run: [e[0] for e in paper.evaluations("symbol", run)]  # noqa: E731
+    def names(run):
+        return [e[0] for e in paper.evaluations("symbol", run)]
+
     plain = paper.Run("p", "tiny", "ours", 1, 1000)
     headline = paper.Run("h", "tiny", "ours", 1, 1000, **paper.HEADLINE)
     progression = paper.Run("g", "tiny", "progression", 1, 1000, **paper.HEADLINE)
@@ -104,5 +106,4 @@ def test_runs_trained_on_views_are_also_evaluated_on_a_view_ensemble(paper):
     assert names(plain) == names(progression) == ["eval.json", "families.json"]
     assert names(headline) == ["eval.json", "families.json", views]
     assert [e[0] for e in paper.evaluations("craft", headline)] == ["eval.json"]
-    cmd = paper.eval_jobs(headline, "symbol") if paper.run_state(headline) else []
-    assert cmd == []  # nothing to evaluate before the run has trained
+    assert paper.eval_jobs(headline, "symbol") == []  # nothing to evaluate before training
