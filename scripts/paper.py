@@ -95,6 +95,7 @@ SYMBOL_RUNS = [
     # ablations trained the same way, and the paper-conditions control
     Run("ours-rename-commute-s1", "symbol", "ours", 1, STEPS, **HEADLINE),
     Run("ours-rename-commute-s2", "symbol", "ours", 2, STEPS, **HEADLINE),
+    Run("ours-rename-commute-s3", "symbol", "ours", 3, STEPS, **HEADLINE),
     # the step number in the observation (test-1-10 failures of ours-rename-s1: 80 of 167 reach
     # an accepting state early, mostly at step 1, and leave it; formulas such as c U (G !c & X c)
     # need the last step found by counting)
@@ -103,7 +104,6 @@ SYMBOL_RUNS = [
     # new skeletons, where capacity may matter)
     Run("ours-rename-commute-h128-s1", "symbol", "ours", 1, STEPS, settings=("hidden=128",),
         **HEADLINE),
-    Run("ours-rename-commute-s3", "symbol", "ours", 3, STEPS, **HEADLINE),
     Run("no-structure-rename-commute-s1", "symbol", "no-structure", 1, STEPS, **HEADLINE),
     Run("no-time-rename-commute-s1", "symbol", "no-time", 1, STEPS, **HEADLINE),
     # the like-for-like control: the paper's method (no augmentation) on the paper's conditions
