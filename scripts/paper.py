@@ -221,7 +221,8 @@ def eval_jobs(run: Run, domain: str) -> list[Job]:
 
 
 #: ``ltl-agent eval --views``: the view ensemble of Symbol runs trained on views (chosen on
-#: test-1-10: ours-rename-s2 scored 0.834 / 0.865 / 0.877 / 0.878 / 0.877 with 1 / 4 / 8 / 16 / 32)
+#: test-1-10: ours-rename-s2 scored 0.834 / 0.874 / 0.872 / 0.879 / 0.881 with 1 / 4 / 8 / 16 / 32,
+#: scripts/view_ensemble.py)
 VIEWS = 16
 
 

@@ -71,13 +71,16 @@ class _Queue:
 @torch.no_grad()
 def evaluate_views(
     agent: Agent, corpus: Corpus, split: str, views: int, seed: int = 0, num_envs: int = 256,
-    max_formulas: int = 0,
+    max_formulas: int = 0, options: dict[str, bool] | None = None,
 ) -> SplitResult:
     """One deterministic episode per formula of ``split``, acting on ``views`` views of it (see
-    the module docstring); ``num_envs`` formulas at a time, each with its ``views`` envs."""
+    the module docstring); ``num_envs`` formulas at a time, each with its ``views`` envs.
+    ``options``: which pictures to draw (``rename_propositions``, ``commute_operands``), by
+    default those the run trained on (a probe may ask for others)."""
     import ltl_envs
 
     check_views(agent, views)
+    options = view_options(agent) if options is None else options
     ids = np.asarray(corpus.column("id"))[corpus.split_indices(split)]
     target = len(ids) if not max_formulas else min(len(ids), max_formulas)
     chunk = max(1, min(num_envs, target))
@@ -90,7 +93,7 @@ def evaluate_views(
     if views > 1:
         envs.append(ltl_envs.SymbolVectorEnv(
             corpus, split, chunk * (views - 1), selection=view_queue, seed=seed,
-            clock=clock, **view_options(agent),
+            clock=clock, **options,
         ))
     success = np.zeros(target, dtype=bool)
     steps = np.full(target, -1, dtype=np.int64)
