@@ -82,7 +82,9 @@ TARGETS: dict[str, Target] = {
     "envs.rewards": Target(ENVS, "ltl_envs/rewards.py", (
         "tests/envs/test_rewards.py", "tests/envs/test_symbol.py")),
     "envs.vector": Target(ENVS, "ltl_envs/vector.py", (
-        "tests/envs/test_symbol.py", "tests/envs/test_craft.py"), functions=("xǁ*ǁstep",),
+        "tests/envs/test_symbol.py", "tests/envs/test_craft.py",
+        "tests/envs/test_commuted_operands.py", "tests/envs/test_clock.py"),
+        functions=("xǁ*ǁstep",),
         note="the vector env's step only"),
     "envs.craft.closer": Target(ENVS, "ltl_envs/craft/closer.py", (
         "tests/envs/test_rewards.py",
@@ -104,7 +106,8 @@ TARGETS: dict[str, Target] = {
         "tests/agent/test_agent_units.py",), functions=("x_gae", "x_rollout_and_loss", "x_lr_at"),
         note="the A2C/GAE loss and the learning-rate schedule"),
     "agent.checkpoint": Target(AGENT, "ltl_agent/checkpoint.py", (
-        "tests/agent/test_agent_units.py",)),
+        "tests/agent/test_agent_units.py",
+        "tests/agent/test_agent_training.py::test_a_run_trains_in_one_process_at_a_time")),
 }
 
 #: Slow modules (their tests take 30-40 s a run; solvability: 12 minutes at 100%), most with

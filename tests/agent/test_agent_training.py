@@ -314,6 +314,7 @@ def test_a_run_trains_in_one_process_at_a_time(symbol_corpus, tmp_path):
 
     run = train(symbol_corpus, tmp_path / "run", _config(), progress=False, log=lambda m: None,
                 stop_after=2)
+    (run / ".lock").write_text("99999999999999\n")  # a longer pid left by an earlier holder
     with hold_run(run):
         with pytest.raises(CheckpointError, match=rf"another process \(pid {os.getpid()}\)"):
             train(symbol_corpus, run, resume=True, progress=False, log=lambda m: None)
