@@ -203,3 +203,44 @@ def test_show_writes_the_agent_beside_the_planner_on_one_novel_map(craft_run, cr
         result = CliRunner().invoke(main, bad)
         assert result.exit_code == 1 and message in result.output, result.output
         assert "Traceback" not in result.output
+
+
+def test_views_act_on_the_ensemble_and_need_a_run_trained_on_views(symbol_corpus, symbol_run,
+                                                                   tmp_path):
+    """--views K: the printed trace is still what the formula's DFA reads, and it is the
+    ensemble's: the same as the first episode of ``evaluate_views`` on a one-formula corpus.
+    A run trained without views refuses, in one line."""
+    import numpy as np
+
+    from ltl_agent.checkpoint import load_checkpoint
+    from ltl_agent.views import ViewEnsemble
+    from ltl_datagen.corpus import read_corpus, write_formula_list
+    from ltl_envs import SymbolVectorEnv
+
+    config = A2CConfig(num_envs=16, total_env_steps=16 * 15 * 2, eval_interval=0, threads=1,
+                       rename=True, commute=True)
+    run = train(symbol_corpus, tmp_path / "views", config, progress=False, log=lambda m: None)
+    text = "(a U b) & F (c | d)"
+    r = _invoke(run, text, "--views", "8")
+    assert r.exit_code == 0, r.output
+    printed = [_sets(m[4]) for m in _steps(r.output.splitlines(), _SYMBOL_STEP)]
+    # the same episode, driven through ViewEnsemble directly
+    path = tmp_path / "one.parquet"
+    write_formula_list(path, {"run": [text]}, SYMBOL, 15)
+    corpus = read_corpus(path)
+    agent = load_checkpoint(run).agent()
+    agent.eval()
+    env = SymbolVectorEnv(corpus, "run", 1, autoreset=False, seed=0)
+    obs, _ = env.reset(seed=0)
+    ensemble = ViewEnsemble(agent, corpus, "run", 8, 1, 0)
+    ensemble.reset(np.array([corpus.record(0).id]), seed=1)
+    played = []
+    for _ in range(len(printed)):
+        action = ensemble.act(obs)
+        obs, *_ = env.step(action)
+        ensemble.advance()
+        played.append({p for p, b in zip("abcde", action[0]) if b})
+    assert played == printed
+    r = _invoke(symbol_run, "F a", "--views", "4")
+    assert r.exit_code == 1 and "trained with neither" in r.output
+    assert len(r.output.strip().splitlines()) == 1

@@ -257,7 +257,10 @@ def eval_cmd(run, corpus, seeds, splits, num_envs, max_formulas, json_out, per_f
 @click.option("--map-seed", type=click.IntRange(min=0), default=None,
               help="Craft: the random novel maps (never a training map) to draw from "
                    "(default 0).")
-def run_cmd(run, formula, seed, horizon, map_seed) -> None:
+@click.option("--views", type=click.IntRange(min=1), default=1, show_default=True,
+              help="Symbol: act on this many equivalent views of the formula at once (as "
+                   "`ltl-agent eval --views`).")
+def run_cmd(run, formula, seed, horizon, map_seed, views) -> None:
     """Execute a typed FORMULA zero-shot with RUN's deterministic policy, step by step.
 
     FORMULA is in Spot's syntax, for example "G(a -> X b) & F c". Prints each step's valuation,
@@ -265,7 +268,7 @@ def run_cmd(run, formula, seed, horizon, map_seed) -> None:
     """
     from .execute import execute, report
 
-    ex = _run(execute, run, formula, seed=seed, horizon=horizon, map_seed=map_seed)
+    ex = _run(execute, run, formula, seed=seed, horizon=horizon, map_seed=map_seed, views=views)
     for line in report(ex):
         click.echo(line)
 

@@ -27,6 +27,7 @@ from .envs import make_env
 from .errors import DomainMismatchError, LtlAgentError
 from .evaluate import greedy_action
 from .models import Agent, EnvSpec
+from .views import ViewEnsemble, check_views
 
 _SPLIT = "run"
 
@@ -72,14 +73,16 @@ class Execution:
 
 def execute(
     run: str | Path, text: str, *, seed: int = 0, horizon: int | None = None,
-    map_seed: int | None = None,
+    map_seed: int | None = None, views: int = 1,
 ) -> Execution:
     """One episode of ``run``'s deterministic policy on the formula ``text`` (Spot syntax).
 
     ``horizon`` defaults to the run's; ``map_seed`` picks Craft's random maps (default 0), drawn
-    like an evaluation's: never a map training used (``novel_maps``). User errors (unreadable
-    checkpoint, malformed formula, unknown proposition, another domain's formula, no accepted trace
-    at the horizon, a map seed for Symbol) raise this package's, ltl-datagen's or ltl-envs' errors.
+    like an evaluation's: never a map training used (``novel_maps``). ``views > 1`` (Symbol):
+    the agent acts on that many views of the formula at once (:mod:`ltl_agent.views`). User
+    errors (unreadable checkpoint, malformed formula, unknown proposition, another domain's
+    formula, no accepted trace at the horizon, a map seed for Symbol, views the run cannot have)
+    raise this package's, ltl-datagen's or ltl-envs' errors.
     """
     ckpt = load_checkpoint(run)
     domain = get_domain(ckpt.spec.domain)
@@ -89,6 +92,7 @@ def execute(
     _check_formula(text, domain, run)
     ckpt.config.configure_torch()
     agent = ckpt.agent()
+    check_views(agent, views)
     extra: dict[str, Any] = (
         {"map_seed": map_seed or 0, "novel_maps": True} if domain.name == "craft" else {}
     )
@@ -105,7 +109,9 @@ def execute(
         env = make_env(corpus, _SPLIT, 1, model=agent.config.model, spec=agent.spec, seed=seed,
                        autoreset=False, **extra)
         agent.spec.check_compatible(EnvSpec.from_env(env))
-        return _episode(agent, env, record, domain, seed)
+        ensemble = (ViewEnsemble(agent, corpus, _SPLIT, views, 1, seed) if views > 1
+                    else None)
+        return _episode(agent, env, record, domain, seed, ensemble)
 
 
 def _check_formula(text: str, domain: Domain, run: str | Path) -> None:
@@ -126,9 +132,12 @@ def _check_formula(text: str, domain: Domain, run: str | Path) -> None:
 
 @torch.no_grad()
 def _episode(
-    agent: Agent, env: Any, record: FormulaRecord, domain: Domain, seed: int
+    agent: Agent, env: Any, record: FormulaRecord, domain: Domain, seed: int,
+    ensemble: ViewEnsemble | None = None,
 ) -> Execution:
     obs, info = env.reset(seed=seed)
+    if ensemble is not None:
+        ensemble.reset(np.array([record.id]), seed=seed + 1)
     craft = domain.name == "craft"
     served = env.run_formula(0)
     alphabet = env.bank.alphabet
@@ -144,8 +153,13 @@ def _episode(
     agent.eval()
     state, start, steps = None, np.ones(1, dtype=bool), []
     for t in range(1, env.horizon + 1):
-        action, state = greedy_action(agent, obs, state, start)
+        if ensemble is None:
+            action, state = greedy_action(agent, obs, state, start)
+        else:
+            action = ensemble.act(obs)
         obs, reward, terminated, truncated, info = env.step(action)
+        if ensemble is not None:
+            ensemble.advance()
         v = int(info["valuation"][0])
         where: dict[str, Any] = {}
         if craft:

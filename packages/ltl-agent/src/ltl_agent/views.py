@@ -68,6 +68,67 @@ class _Queue:
         return int(self.ids[k] if k < len(self.ids) else self.ids[0])
 
 
+class ViewEnsemble:
+    """The deterministic policy of ``agent`` acting on ``views`` views of the formulas that a
+    caller's plain Symbol env of ``chunk`` envs runs (the plain env is view 0; this object keeps
+    the other ``views - 1`` in an env of its own, in lockstep, and the recurrent state of all).
+
+    Per episode: :meth:`reset` with the corpus row ids the plain env serves, then per step
+    :meth:`act` with the plain env's observation (the action for the plain env) and, after the
+    caller stepped the plain env with it, :meth:`advance`.
+    """
+
+    def __init__(self, agent: Agent, corpus: Corpus, split: str, views: int, chunk: int,
+                 seed: int = 0, options: dict[str, bool] | None = None) -> None:
+        import ltl_envs
+
+        check_views(agent, views)
+        self.agent, self.views, self.chunk, self.seed = agent, views, chunk, seed
+        options = view_options(agent) if options is None else options
+        self._queue = _Queue()
+        self._env = None
+        if views > 1:
+            self._env = ltl_envs.SymbolVectorEnv(
+                corpus, split, chunk * (views - 1), selection=self._queue, seed=seed,
+                clock="clock" in agent.spec.obs, **options,
+            )
+        self._obs: dict[str, np.ndarray] | None = None
+        self._emitted: np.ndarray | None = None
+        self._state = None
+        self._start = np.ones(chunk * views, dtype=bool)
+
+    def reset(self, ids: np.ndarray, seed: int) -> None:
+        """Start new episodes of the formulas ``ids`` (one per plain env)."""
+        if self._env is not None:
+            self._queue.load(np.tile(np.asarray(ids), self.views - 1))
+            self._obs = self._env.reset(seed=seed)[0]
+        self._state, self._start = None, np.ones(self.chunk * self.views, dtype=bool)
+
+    @torch.no_grad()
+    def act(self, plain_obs: dict[str, np.ndarray]) -> np.ndarray:
+        """The action (chunk, propositions) int8 for the plain env, the mode of the logits
+        averaged over the views in the formula's own propositions."""
+        obs = [plain_obs] if self._env is None else [plain_obs, self._obs]
+        perm = np.concatenate([np.tile(np.arange(plain_obs["valuation"].shape[1]),
+                                       (self.chunk, 1)),
+                               *([self._env.perm] if self._env is not None else [])])
+        batch = {k: np.concatenate([o[k] for o in obs]) for k in plain_obs}
+        logits, _, self._state = self.agent(batch, self._state, self._start)
+        self._start = np.zeros(self.chunk * self.views, dtype=bool)
+        own = torch.take_along_dim(logits, torch.as_tensor(perm), dim=1)
+        action = (own.view(self.views, self.chunk, -1).mean(0) > 0).numpy().astype(np.int8)
+        emitted = np.empty((self.chunk * self.views, action.shape[1]), dtype=np.int8)
+        np.put_along_axis(emitted, perm, np.tile(action, (self.views, 1)), axis=1)
+        self._emitted = emitted[self.chunk:]
+        return action
+
+    def advance(self) -> None:
+        """Step the views with the action :meth:`act` returned (the caller stepped the plain
+        env with it): each view emits it under its own names, so its DFA reads the same letter."""
+        if self._env is not None:
+            self._obs = self._env.step(self._emitted)[0]
+
+
 @torch.no_grad()
 def evaluate_views(
     agent: Agent, corpus: Corpus, split: str, views: int, seed: int = 0, num_envs: int = 256,
@@ -80,21 +141,14 @@ def evaluate_views(
     import ltl_envs
 
     check_views(agent, views)
-    options = view_options(agent) if options is None else options
     ids = np.asarray(corpus.column("id"))[corpus.split_indices(split)]
     target = len(ids) if not max_formulas else min(len(ids), max_formulas)
     chunk = max(1, min(num_envs, target))
-    plain_queue, view_queue = _Queue(), _Queue()
-    clock = "clock" in agent.spec.obs
-    plain = ltl_envs.SymbolVectorEnv(corpus, split, chunk, selection=plain_queue, seed=seed,
-                                     clock=clock)
+    queue = _Queue()
+    plain = ltl_envs.SymbolVectorEnv(corpus, split, chunk, selection=queue, seed=seed,
+                                     clock="clock" in agent.spec.obs)
     agent.spec.check_compatible(EnvSpec.from_env(plain))
-    envs = [plain]
-    if views > 1:
-        envs.append(ltl_envs.SymbolVectorEnv(
-            corpus, split, chunk * (views - 1), selection=view_queue, seed=seed,
-            clock=clock, **options,
-        ))
+    ensemble = ViewEnsemble(agent, corpus, split, views, chunk, seed, options)
     success = np.zeros(target, dtype=bool)
     steps = np.full(target, -1, dtype=np.int64)
     was_training = agent.training
@@ -102,27 +156,17 @@ def evaluate_views(
     for lo in range(0, target, chunk):
         part = ids[lo: min(lo + chunk, target)]
         padded = np.resize(part, chunk)  # the last chunk repeats its formulas; extras ignored
-        plain_queue.load(padded)
-        view_queue.load(np.tile(padded, views - 1))
-        obs = [e.reset(seed=seed + lo + j * target)[0] for j, e in enumerate(envs)]
-        perm = np.concatenate([e.perm for e in envs])  # (chunk * views, k): names of the props
-        state, start = None, np.ones(chunk * views, dtype=bool)
+        queue.load(padded)
+        obs = plain.reset(seed=seed + lo)[0]
+        ensemble.reset(padded, seed=seed + lo + target)
         done = np.zeros(chunk, dtype=bool)
         won = np.zeros(chunk, dtype=bool)
         first = np.full(chunk, -1, dtype=np.int64)
         for t in range(1, plain.horizon + 1):
-            batch = {k: np.concatenate([o[k] for o in obs]) for k in obs[0]}
-            logits, _, state = agent(batch, state, start)
-            start = np.zeros(chunk * views, dtype=bool)
-            own = torch.take_along_dim(logits, torch.as_tensor(perm), dim=1)
-            action = (own.view(views, chunk, -1).mean(0) > 0).numpy().astype(np.int8)
-            emitted = np.empty((chunk * views, action.shape[1]), dtype=np.int8)
-            np.put_along_axis(emitted, perm, np.tile(action, (views, 1)), axis=1)
-            rows = (slice(0, chunk), slice(chunk, chunk * views))
-            stepped = [e.step(emitted[r]) for e, r in zip(envs, rows)]
-            obs = [s[0] for s in stepped]
-            reward, term, info = stepped[0][1], stepped[0][2], stepped[0][4]
-            live = ~done
+            action = ensemble.act(obs)
+            obs, reward, term, _, info = plain.step(action)
+            ensemble.advance()
+            live = ~done  # the views end together (one action for all); later episodes ignored
             first = np.where(live & (first < 0) & (reward >= 0.99), t, first)
             ended = live & term
             won[ended] = info["success"][ended]
