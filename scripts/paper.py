@@ -100,15 +100,18 @@ SYMBOL_RUNS = [
     # an accepting state early, mostly at step 1, and leave it; formulas such as c U (G !c & X c)
     # need the last step found by counting)
     Run("ours-rename-commute-clock-s1", "symbol", "ours", 1, STEPS, clock=True, **HEADLINE),
-    # twice the sub-networks' width (the paper's 64 is its Symbol setting; test-1-10 is lost on
-    # new skeletons, where capacity may matter)
-    Run("ours-rename-commute-h128-s1", "symbol", "ours", 1, STEPS, settings=("hidden=128",),
-        **HEADLINE),
     Run("no-structure-rename-commute-s1", "symbol", "no-structure", 1, STEPS, **HEADLINE),
     Run("no-time-rename-commute-s1", "symbol", "no-time", 1, STEPS, **HEADLINE),
     # the like-for-like control: the paper's method (no augmentation) on the paper's conditions
     Run("ours-paper-s1", "symbol-paper", "ours", 1, STEPS),
+    # the clock's second seed (seed 1 beat the recipe's seed 1 on test-1-10 by 0.043: 0.932 against
+    # 0.889, and reached 0.9 in its periodic evaluation at 18.4M env steps)
+    Run("ours-rename-commute-clock-s2", "symbol", "ours", 2, STEPS, clock=True, **HEADLINE),
     Run("progression-rename-commute-s1", "symbol", "progression", 1, STEPS, **HEADLINE),
+    # twice the sub-networks' width (the paper's 64 is its Symbol setting; test-1-10 is lost on
+    # new skeletons, where capacity may matter)
+    Run("ours-rename-commute-h128-s1", "symbol", "ours", 1, STEPS, settings=("hidden=128",),
+        **HEADLINE),
     # formulas a constant sequence satisfies mixed into training (the absence and universality
     # families, which the hardness filter keeps out of the corpus)
     Run("ours-rename-commute-mix-s1", "symbol", "ours", 1, STEPS, mix="symbol-easy", **HEADLINE),
