@@ -117,6 +117,9 @@ SYMBOL_RUNS = [
     Run("ours-rename-commute-mix-s1", "symbol", "ours", 1, STEPS, mix="symbol-easy", **HEADLINE),
     Run("no-structure-rename-commute-s2", "symbol", "no-structure", 2, STEPS, **HEADLINE),
     Run("no-time-rename-commute-s2", "symbol", "no-time", 2, STEPS, **HEADLINE),
+    # the ablations' third seeds (no-structure trains at about 38k env steps/s, no-time 16k)
+    Run("no-structure-rename-commute-s3", "symbol", "no-structure", 3, STEPS, **HEADLINE),
+    Run("no-time-rename-commute-s3", "symbol", "no-time", 3, STEPS, **HEADLINE),
     Run("no-language-s2", "symbol", "no-language", 2, STEPS),
     Run("progression-rename-commute-s2", "symbol", "progression", 2, STEPS, **HEADLINE),
     Run("progression-rename-commute-s3", "symbol", "progression", 3, STEPS, **HEADLINE),
