@@ -115,9 +115,11 @@ SYMBOL_RUNS = [
     # formulas a constant sequence satisfies mixed into training (the absence and universality
     # families, which the hardness filter keeps out of the corpus)
     Run("ours-rename-commute-mix-s1", "symbol", "ours", 1, STEPS, mix="symbol-easy", **HEADLINE),
-    Run("no-structure-rename-commute-s2", "symbol", "no-structure", 2, STEPS, **HEADLINE),
+    # the ablations' second seeds, the slower first (no-time trains at about 17k env steps/s,
+    # no-structure 38k)
     Run("no-time-rename-commute-s2", "symbol", "no-time", 2, STEPS, **HEADLINE),
-    # the ablations' third seeds (no-structure trains at about 38k env steps/s, no-time 16k)
+    Run("no-structure-rename-commute-s2", "symbol", "no-structure", 2, STEPS, **HEADLINE),
+    # the ablations' third seeds
     Run("no-structure-rename-commute-s3", "symbol", "no-structure", 3, STEPS, **HEADLINE),
     Run("no-time-rename-commute-s3", "symbol", "no-time", 3, STEPS, **HEADLINE),
     Run("no-language-s2", "symbol", "no-language", 2, STEPS),
