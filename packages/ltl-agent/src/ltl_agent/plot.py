@@ -61,7 +61,7 @@ def plot_runs(
         )
     names = sorted(curves, key=lambda s: (s != "test-in", s))
     fig, axes = plt.subplots(1, len(names), figsize=(4.2 * len(names), 3.4), squeeze=False,
-                             sharey=True)
+                             sharey=True, layout="constrained")
     groups = _model_groups(runs, labels) if by_model else {label: [label] for label in labels}
     for ax, split in zip(axes[0], names):
         for name, members in groups.items():
@@ -77,10 +77,15 @@ def plot_runs(
         ax.set_ylim(-0.02, 1.02)
         ax.grid(alpha=0.3)
     axes[0][0].set_ylabel("success (deterministic policy)")
-    axes[0][-1].legend(fontsize=8, loc="best")
+    # one legend below the panels: inside one it hides curves once there are many lines
+    handles: dict[str, object] = {}
+    for ax in axes[0]:
+        for handle, name in zip(*ax.get_legend_handles_labels()):
+            handles.setdefault(name, handle)
+    fig.legend(list(handles.values()), list(handles), fontsize=8, loc="outside lower center",
+               ncol=min(len(handles), 3), frameon=False)
     if title:
         fig.suptitle(title)
-    fig.tight_layout()
     atomic_write(out, lambda tmp: fig.savefig(tmp, dpi=120, format=fmt))
     plt.close(fig)
     return out
