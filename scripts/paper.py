@@ -107,6 +107,9 @@ SYMBOL_RUNS = [
     # the clock's second seed (seed 1 beat the recipe's seed 1 on test-1-10 by 0.043: 0.932 against
     # 0.889, and reached 0.9 in its periodic evaluation at 18.4M env steps)
     Run("ours-rename-commute-clock-s2", "symbol", "ours", 2, STEPS, clock=True, **HEADLINE),
+    # seed 2 agreed (periodic test-1-10 0.906 at 19.2M against the recipe's 0.859 / 0.832 of
+    # seeds 2 / 1): the third seed, for a three-seed mean of the clock recipe
+    Run("ours-rename-commute-clock-s3", "symbol", "ours", 3, STEPS, clock=True, **HEADLINE),
     Run("progression-rename-commute-s1", "symbol", "progression", 1, STEPS, **HEADLINE),
     # twice the sub-networks' width (the paper's 64 is its Symbol setting; test-1-10 is lost on
     # new skeletons, where capacity may matter)
