@@ -24,6 +24,8 @@ import sys
 from itertools import product
 from pathlib import Path
 
+from ltl_datagen.files import atomic_write_text
+
 ROOT = Path(__file__).resolve().parent.parent
 MARK = re.compile(r"<!-- table: (?P<cmd>.+?) -->\n(?P<body>.*?)<!-- /table -->", re.S)
 BRACES = re.compile(r"\{([^{}]*,[^{}]*)\}")
@@ -79,9 +81,7 @@ def main() -> None:
         new, changed = refresh(text)
         stale += [f"{path.name}: {c}" for c in changed]
         if changed and not args.check:
-            tmp = path.with_suffix(path.suffix + ".tmp")
-            tmp.write_text(new)
-            tmp.replace(path)
+            atomic_write_text(path, new)
     for s in stale:
         print(("stale: " if args.check else "rewrote: ") + s)
     if args.check and stale:
