@@ -24,6 +24,7 @@ from __future__ import annotations
 import argparse
 import fnmatch
 import json
+import os
 import shutil
 import subprocess
 import sys
@@ -83,7 +84,8 @@ TARGETS: dict[str, Target] = {
         "tests/envs/test_rewards.py", "tests/envs/test_symbol.py")),
     "envs.vector": Target(ENVS, "ltl_envs/vector.py", (
         "tests/envs/test_symbol.py", "tests/envs/test_craft.py",
-        "tests/envs/test_commuted_operands.py", "tests/envs/test_clock.py"),
+        "tests/envs/test_commuted_operands.py", "tests/envs/test_clock.py",
+        "tests/envs/test_progressed_view.py"),
         functions=("xǁ*ǁstep",),
         note="the vector env's step only"),
     "envs.craft.closer": Target(ENVS, "ltl_envs/craft/closer.py", (
@@ -91,7 +93,8 @@ TARGETS: dict[str, Target] = {
         "tests/envs/test_craft.py::test_closer_until_rewrites_exactly_the_positive_occurrences",
         "tests/envs/test_craft.py::test_closer_until_refuses_operators_without_polarity")),
     "envs.craft.planner": Target(ENVS, "ltl_envs/craft/planner.py", (
-        "tests/envs/test_craft.py",)),
+        "tests/envs/test_planner.py", "tests/envs/test_solvability.py",
+        "tests/envs/test_craft.py")),
     "envs.solvability": Target(ENVS, "ltl_envs/solvability.py", (
         "tests/envs/test_solvability.py", "tests/envs/test_craft.py",
         "tests/datagen/test_generate.py")),
@@ -182,7 +185,9 @@ def run_one(name: str, t: Target, equivalents: dict[str, str], verbose: bool) ->
     start = time.perf_counter()
     cmd = [str(Path(sys.executable).with_name("mutmut")), "run", "--max-children", "1",
            *t.patterns()]
-    proc = subprocess.run(cmd, cwd=ws, capture_output=True, text=True)
+    # no disk cache: one mutant's DFAs and map pools must not be served to the next (tests/conftest)
+    env = dict(os.environ, LTL_DFA_CACHE="off")
+    proc = subprocess.run(cmd, cwd=ws, capture_output=True, text=True, env=env)
     seconds = time.perf_counter() - start
     (ws / "mutmut-run.log").write_text(proc.stdout + proc.stderr)
     meta = ws / "mutants" / "src" / (t.module + ".meta")

@@ -72,3 +72,28 @@ def test_a_proposition_outside_craft_is_named_with_the_domains_own():
 
     with pytest.raises(UnknownPropositionError, match=r"names 'a'.*craft domain \(tree, "):
         craft_solvable("F a & F gem", horizon=15, n_maps=2, seed=0)
+
+
+def test_search_cap_holds_at_its_boundary(monkeypatch):
+    """A layer of exactly MAX_SEARCH_STATES states is searched, one more is refused, and the
+    error names the layer's size, the cap and, when the caller names no formula, "the formula"."""
+    dfa = compile_craft(closer_until(parse("F (gold & F workbench)", CRAFT)))
+    maps = candidate_maps(4, seed=0)
+    cap, raised = 1, []
+    while True:  # raise the cap to each refused layer's size until the search passes
+        monkeypatch.setattr(planner, "MAX_SEARCH_STATES", cap)
+        try:
+            assert planner.solvable(maps, dfa, 15) is True
+            break
+        except AutomatonTooLarge as e:
+            assert e.size > cap and e.cap == cap
+            raised.append(e.size)
+            cap = e.size
+    largest = cap  # the largest layer the search holds, now exactly at the cap
+    assert len(raised) >= 2 and largest > 100
+    monkeypatch.setattr(planner, "MAX_SEARCH_STATES", largest - 1)
+    with pytest.raises(AutomatonTooLarge) as exc:
+        planner.solvable(maps, dfa, 15)
+    assert exc.value.size == largest and exc.value.cap == largest - 1
+    assert exc.value.what == "search layer (map, world, DFA state) states"
+    assert exc.value.formula == "the formula"

@@ -302,3 +302,39 @@ def test_renamed_episodes_show_a_permuted_formula_whose_oracle_agrees(symbol_cor
     np.testing.assert_array_equal(again.perm, first.perm)
     with pytest.raises(LtlEnvsError, match="rename_propositions must be True or False"):
         SymbolVectorEnv(symbol_corpus, "train", 1, rename_propositions="yes")
+
+
+@pytest.mark.parametrize("domain", ["symbol", "craft"])
+def test_step_info_masks_and_truncation_follow_gymnasium(domain, symbol_corpus, craft_corpus):
+    """Per-env info entries carry their ``_key`` masks (gymnasium's vector convention): episode
+    results are marked only where an episode ended; ``truncated`` is an all-False bool array."""
+    env = ltl_envs.CraftVectorEnv(craft_corpus, "train", 8) if domain == "craft" else \
+        SymbolVectorEnv(symbol_corpus, "train", 8)
+    env.reset(seed=3)
+    env.action_space.seed(0)
+    ended = 0
+    for _ in range(40):
+        _, _, term, trunc, info = env.step(env.action_space.sample())
+        assert trunc.dtype == np.bool_ and not trunc.any() and trunc.shape == (8,)
+        assert np.array_equal(info["_success"], term)
+        assert np.array_equal(info["_formula_id"], term)
+        assert not info["success"][~term].any()
+        if domain == "craft":
+            assert np.array_equal(info["_shortest"], term)
+        ended += int(term.sum())
+    assert ended > 0
+
+
+def test_without_autoreset_a_finished_env_must_be_reset(symbol_corpus):
+    env = SymbolVectorEnv(symbol_corpus, "train", 4, autoreset=False)
+    env.reset(seed=0)
+    done = np.zeros(4, dtype=bool)
+    steps = 0
+    while not done.any():
+        _, _, done, _, _ = env.step(np.zeros((4, 5), dtype=np.int8))
+        steps += 1
+    assert steps <= env.horizon
+    with pytest.raises(LtlEnvsError, match=r"the episode has ended; call reset\(\) first"):
+        env.step(np.zeros((4, 5), dtype=np.int8))
+    env.reset(seed=1)
+    env.step(np.zeros((4, 5), dtype=np.int8))  # stepping again after the reset is fine
