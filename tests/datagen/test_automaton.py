@@ -213,3 +213,87 @@ def test_unique_rows_is_exact_even_when_every_hash_collides(monkeypatch):
         first, inv = automaton._unique_rows(rows)
         assert np.array_equal(rows[first[inv]], rows)  # every row is its class's first row
         assert len(first) == len(np.unique(rows, axis=0))  # and distinct rows are distinct classes
+
+
+def test_numpy_minimisation_is_exact_even_when_every_hash_collides(random_formulas, monkeypatch):
+    """Moore refinement groups states by a hash of their signature and checks each group
+    exactly; with every hash equal (or weak) the fallback must give the same minimal DFA."""
+    import spot
+
+    from ltl_datagen import automaton
+
+    monkeypatch.setattr(automaton, "PYTHON_LIMIT", 0)  # the numpy minimisation for every size
+    texts = [(str(f.canonicalize()), tuple(sorted(f.propositions())))
+             for f in random_formulas(60, (4, 14), 31)]
+    real = [automaton._spot_to_dfa(spot.formula(t), p) for t, p in texts]
+    assert sum(t.shape[0] > 3 for t, _ in real) >= 10
+    for mult in (np.zeros_like(automaton._HASH_MULT), np.ones_like(automaton._HASH_MULT)):
+        monkeypatch.setattr(automaton, "_HASH_MULT", mult)
+        for (t, p), (ta, aa) in zip(texts, real, strict=True):
+            tb, ab = automaton._spot_to_dfa(spot.formula(t), p)
+            assert np.array_equal(ta, tb) and np.array_equal(aa, ab), t
+
+
+def test_refine_splits_exactly_the_states_with_different_signatures(monkeypatch):
+    """One Moore round on a hand-made table: states end in one class iff their own class and
+    the classes of their successors on every letter agree, whatever the hash does."""
+    from ltl_datagen import automaton
+
+    # 4 states, 2 letters; classes {0, 1} and {2, 3}: 0 and 1 differ on letter 1, 2 and 3 agree
+    t = np.array([[0, 2], [0, 0], [3, 2], [2, 3]])
+    cls = np.array([0, 0, 1, 1])
+    for mult in (automaton._HASH_MULT, np.zeros_like(automaton._HASH_MULT)):
+        monkeypatch.setattr(automaton, "_HASH_MULT", mult)
+        new = automaton._refine(cls, t)
+        assert len(np.unique(new)) == 3
+        assert new[2] == new[3] and len({new[0], new[1], new[2]}) == 3
+
+
+def test_dfas_compare_and_hash_by_propositions_table_and_acceptance():
+    a = compile_formula(parse("a U b"))
+    b = compile_formula(parse("a U b"))
+    assert a == b and hash(a) == hash(b) and len({a, b}) == 1
+    other_props = DFA(("a", "c"), a.table, a.accepting)
+    other_accepting = DFA(a.propositions, a.table, ~a.accepting)
+    table = a.table.copy()
+    table[0, 0] = (table[0, 0] + 1) % a.n_states
+    other_table = DFA(a.propositions, table, a.accepting)
+    for o in (other_props, other_accepting, other_table):
+        assert a != o and o != a
+    assert hash(other_props) != hash(a) and hash(other_accepting) != hash(a)
+    assert a != "a U b" and a != (a.propositions, a.table, a.accepting)
+
+
+def test_valuations_are_mapped_to_the_dfas_own_bits():
+    from ltl_datagen.automaton import domain_propositions
+    from ltl_datagen.domains import SYMBOL
+    from ltl_datagen.errors import LtlDatagenError
+
+    dfa = compile_formula(parse("F (b & X d)"))
+    assert dfa.propositions == ("b", "d")
+    assert dfa.gather_bits(SYMBOL.propositions).tolist() == [1, 3]
+    assert dfa.gather_bits(("d", "x", "b")).tolist() == [2, 0]
+    # global valuations over a..e (bit i = proposition i) -> local (bit 0 = b, bit 1 = d)
+    v = np.array([[0b00010, 0b01000], [0b01010, 0b10101]])
+    assert dfa.local_valuations(v, SYMBOL).tolist() == [[1, 2], [3, 0]]
+    assert dfa.local_valuations(v, SYMBOL.propositions).tolist() == [[1, 2], [3, 0]]
+    with pytest.raises(LtlDatagenError, match=r"\['d'\] are not in the alphabet \['a', 'b'\]"):
+        dfa.gather_bits(("a", "b"))
+    assert domain_propositions(parse("d U (a & X b)"), SYMBOL) == ("a", "b", "d")
+
+
+def test_run_reads_batches_of_traces_as_accepts_reads_one():
+    dfa = compile_formula(parse("(a U b) & F c"))
+    rng = np.random.default_rng(4)
+    traces = rng.integers(0, 8, (6, 5, 7))  # (batch, batch, T) local valuations
+    finals = dfa.run(traces)
+    assert finals.shape == (6, 5)
+    names = dfa.propositions
+    for i, j in itertools.product(range(6), range(5)):
+        state = 0
+        for v in traces[i, j]:
+            state = int(dfa.table[state, v])
+        assert finals[i, j] == state
+        sets = [{p for k, p in enumerate(names) if (int(v) >> k) & 1} for v in traces[i, j]]
+        assert dfa.accepts(sets) == bool(dfa.accepting[finals[i, j]])
+    assert dfa.run(np.zeros((3, 0), dtype=np.int64)).tolist() == [0, 0, 0]
