@@ -78,9 +78,9 @@ TARGETS: dict[str, Target] = {
     "datagen.automaton": Target(DATAGEN, "ltl_datagen/automaton.py", (
         "tests/datagen/test_automaton.py",)),
     "datagen.generate": Target(DATAGEN, "ltl_datagen/generate.py", (
-        "tests/datagen/test_split_rules.py", "tests/datagen/test_generate.py"),
-        functions=("x_run_task", "x_generate_split"),
-        note="the split exclusions: run_task and generate_split only"),
+        "tests/datagen/test_split_rules.py",), functions=("x_run_task", "x_generate_split"),
+        note="the split exclusions: run_task and generate_split only, by the focused fast tests "
+             "(test_generate.py's end-to-end corpora cost minutes a mutant)"),
     "envs.rewards": Target(ENVS, "ltl_envs/rewards.py", (
         "tests/envs/test_rewards.py", "tests/envs/test_symbol.py")),
     "envs.vector": Target(ENVS, "ltl_envs/vector.py", (

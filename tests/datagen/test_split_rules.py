@@ -11,7 +11,9 @@ train holds never reaches a test task's output, and its phase timings are sane.
 from __future__ import annotations
 
 from collections import Counter
+from typing import ClassVar
 
+import numpy as np
 import pytest
 
 from ltl_datagen import generate
@@ -30,21 +32,26 @@ class ScriptedPool:
     def __init__(self, results: list[dict]) -> None:
         self.results = results
         self.calls: list[tuple] = []
+        self.banned: list = []
 
     def submit(self, fn, config, spec, index, task, exclude, exclude_skeletons, banned):
+        assert fn is generate.run_task and index == 1  # the split's index, as _run passes it
         self.calls.append((task, exclude, exclude_skeletons))
+        self.banned.append(banned)
         return generate._Done(self.results[task])
 
 
 class MemoryStore:
-    def __init__(self, cached: dict[int, dict] | None = None) -> None:
+    def __init__(self, cached: dict[int, dict] | None = None, split: str = "") -> None:
         self.cached = cached or {}
+        self.split = split
         self.saved: list[int] = []
 
     def load(self, split, task):
         return self.cached.get(task)
 
     def save(self, split, result):
+        assert split == self.split
         self.saved.append(result["task"])
 
 
@@ -57,11 +64,11 @@ def _task(t: int, items: list[dict], candidates: int = 10, **stats) -> dict:
             "timing": {"total_s": 0.5}}
 
 
-def _run(spec, results, *, seen=(), excluded=(), config=None, store=None):
+def _run(spec, results, *, seen=(), excluded=(), config=None, store=None, progress=None):
     pool = ScriptedPool(results)
-    seen_set, store = set(seen), store or MemoryStore()
+    seen_set, store = set(seen), store or MemoryStore(split=spec.name)
     out = generate.generate_split(pool, config or GenerationConfig(), spec, 1, store, seen_set,
-                                  set(excluded))
+                                  set(excluded), progress)
     return out, pool, seen_set, store
 
 
@@ -124,7 +131,7 @@ def test_an_odd_target_cuts_the_last_pair_to_its_first_member():
 
 def test_cached_tasks_are_read_not_recomputed_nor_saved_again():
     spec = SplitSpec("test-1-10", (1, 10), 2)
-    store = MemoryStore(cached={0: _task(0, [_item("a")])})
+    store = MemoryStore(cached={0: _task(0, [_item("a")])}, split="test-1-10")
     out, pool, _, store = _run(spec, [None, _task(1, [_item("b")])], store=store)
     assert [r["formula"] for r in out.rows] == ["a", "b"]
     assert [c[0] for c in pool.calls] == [1] and store.saved == [1]
@@ -149,14 +156,14 @@ def test_the_task_budget_stops_a_split_short_with_what_it_has():
 
 
 def test_a_split_with_nothing_after_the_candidate_budget_is_an_error(monkeypatch):
-    monkeypatch.setattr(generate, "MAX_CANDIDATES_WITHOUT_FORMULA", 25)
+    monkeypatch.setattr(generate, "MAX_CANDIDATES_WITHOUT_FORMULA", 30)
     results = [_task(t, [], candidates=10, **{"rejected: constant": 10}) for t in range(5)]
     pool = ScriptedPool(results)
     with pytest.raises(GenerationError) as exc:
         generate.generate_split(pool, GenerationConfig(), SplitSpec("test-1-10", (1, 10), 5), 1,
-                                MemoryStore(), set(), set())
+                                MemoryStore(split="test-1-10"), set(), set())
     assert "test-1-10" in str(exc.value)
-    assert len(pool.calls) == 3  # 30 candidates pass the budget of 25: task 3 is never asked for
+    assert len(pool.calls) == 3  # 30 candidates reach the budget of 30: task 3 is never asked for
     # a split that runs out of tasks with nothing is an error too, not an empty split
     with pytest.raises(GenerationError):
         _run(SplitSpec("test-1-10", (1, 10), 5), results[:2],
@@ -164,8 +171,134 @@ def test_a_split_with_nothing_after_the_candidate_budget_is_an_error(monkeypatch
 
 
 def test_an_empty_split_asks_for_no_task():
-    out, pool, *_ = _run(SplitSpec("test-1-10", (1, 10), 0), [])
+    FakeBar.made = []
+    out, pool, *_ = _run(SplitSpec("test-1-10", (1, 10), 0), [], progress=FakeBar)
     assert out.rows == [] and out.tasks == 0 and pool.calls == []
+    assert out.stats == Counter() and out.timing == Counter() and out.wall_s == 0.0
+    assert isinstance(out.stats, Counter) and isinstance(out.timing, Counter)
+    assert FakeBar.made == []  # no progress bar for a split with nothing to do
+
+
+class FakeBar:
+    """A tqdm stand-in that records what the coordinator tells it."""
+
+    made: ClassVar[list] = []
+
+    def __init__(self, total=None, desc=None) -> None:
+        self.total, self.desc, self.updates, self.postfix, self.closed = total, desc, [], [], False
+        FakeBar.made.append(self)
+
+    def update(self, n) -> None:
+        self.updates.append(n)
+
+    def set_postfix(self, **kw) -> None:
+        self.postfix.append(kw)
+
+    def close(self) -> None:
+        self.closed = True
+
+
+class FakeClock:
+    """``time.perf_counter`` advancing by exactly one second a call."""
+
+    def __init__(self) -> None:
+        self.now = 100.0
+
+    def perf_counter(self) -> float:
+        self.now += 1.0
+        return self.now
+
+
+def test_progress_shows_rows_candidates_and_spot_calls(monkeypatch):
+    FakeBar.made = []
+    spec = SplitSpec("test-11-15", (11, 15), 3)
+    results = [_task(0, [_item("a"), _item("b")], candidates=1500, spot_calls=20),
+               _task(1, [_item("c"), _item("d")], candidates=2_500_000, spot_calls=1000)]
+    _run(spec, results, progress=FakeBar)
+    (bar,) = FakeBar.made
+    assert (bar.total, bar.desc, bar.updates, bar.closed) == (3, "test-11-15", [1, 1, 1], True)
+    assert bar.postfix == [{"tried": "1.5k", "spot": "20", "refresh": False},
+                           {"tried": "2.5M", "spot": "1.0k", "refresh": False}]
+
+
+def test_timings_add_up_over_tasks(monkeypatch):
+    monkeypatch.setattr(generate, "time", FakeClock())
+    spec = SplitSpec("test-1-10", (1, 10), 3)
+    results = [_task(t, [_item(f"f{t}")]) for t in range(3)]
+    out, *_ = _run(spec, results)
+    # one tick per task for the cap's bookkeeping; the wall time spans every call in between
+    assert out.timing["blind_cap_s"] == 3.0 and out.timing["total_s"] == 1.5
+    assert out.wall_s == 7.0  # start, 2 calls per task, end: 8 ticks, 7 seconds apart
+    assert isinstance(out.rows[0]["pair_id"], int)
+
+
+class FakeCap:
+    """A blind cap that refuses every item whose formula starts with "x" and reports probe 7
+    as saturated once anything was admitted."""
+
+    def __init__(self) -> None:
+        self.admitted = 0
+        self.asked: list = []
+
+    def saturated(self):
+        return np.array([7] if self.admitted else [], dtype=np.int64)
+
+    def solved(self, items):
+        return np.array([[m["formula"].startswith("x")] for m in items])
+
+    def admit(self, solved) -> bool:
+        self.asked.append(solved.shape[0])
+        if solved.any():
+            return False
+        self.admitted += 1
+        return True
+
+
+def test_the_blind_cap_refuses_items_and_its_saturated_probes_reach_later_tasks(monkeypatch):
+    caps = []
+    monkeypatch.setattr(generate, "_probe_cap",
+                        lambda config, target: caps.append((config, target)) or cap)
+    cap = FakeCap()
+    config = GenerationConfig(blind_cap=0.1, cap_lag=0)
+    spec = SplitSpec("train", (1, 10), 4, pairs=True)
+    results = [_task(0, [_item("a"), _item("b"), _item("x1"), _item("c")]),
+               _task(1, [_item("x2"), _item("d"), _item("e"), _item("f")]),
+               _task(2, [])]
+    out, pool, seen, _ = _run(spec, results, config=config)
+    assert caps == [(config, 4)]
+    assert [r["formula"] for r in out.rows] == ["a", "b", "e", "f"]
+    assert out.stats["dropped: a blind probe trace would exceed the cap"] == 4  # two pairs
+    assert cap.asked == [2, 2, 2, 2]  # one pair at a time
+    assert "x1" not in seen and "c" not in seen
+    # task 0 was dispatched before anything was admitted, task 1 after (cap_lag 0)
+    assert [b.tolist() for b in pool.banned] == [[], [7]]
+
+
+def test_without_a_cap_every_task_is_told_no_probe_is_full():
+    _, pool, *_ = _run(SplitSpec("test-1-10", (1, 10), 2),
+                       [_task(0, [_item("a")]), _task(1, [_item("b")])])
+    assert all(b.dtype == np.int64 and b.shape == (0,) for b in pool.banned)
+
+
+def test_drop_counts_add_up_over_tasks():
+    config = GenerationConfig(train_per_skeleton=1)
+    spec = SplitSpec("train", (1, 10), 3)
+    results = [_task(0, [_item("a", "s"), _item("b", "s"), _item("g", "old"), _item("c", "t")]),
+               _task(1, [_item("d", "s"), _item("h", "old"), _item("e", "u")]),
+               _task(2, [_item("i", "old")])]
+    out, *_ = _run(spec, results, config=config, excluded={"old"})
+    assert [r["formula"] for r in out.rows] == ["a", "c", "e"]
+    assert out.stats["dropped: skeleton at its training cap"] == 2
+    assert out.stats["dropped: skeleton seen in train"] == 2  # task 2 is never consumed
+
+
+def test_items_after_the_target_in_the_same_task_are_not_counted():
+    out, *_ = _run(SplitSpec("test-1-10", (1, 10), 2),
+                   [_task(0, [_item("a"), _item("b"), _item("a"), _item("z", "old")])],
+                   excluded={"old"})
+    assert [r["formula"] for r in out.rows] == ["a", "b"]
+    assert "dropped: duplicate across tasks or splits" not in out.stats
+    assert "dropped: skeleton seen in train" not in out.stats
 
 
 # ---------------------------------------------------------------- run_task on a real batch
@@ -225,3 +358,29 @@ def test_run_task_pairs_are_a_hard_formula_and_its_diverse_partner():
     assert st["candidates"] == _outcomes(st)
     assert st["mutants"] > 0
     assert all(a["formula"] != b["formula"] for a, b in zip(rows[::2], rows[1::2]))
+
+
+def test_run_task_consults_and_feeds_the_rejection_memory(monkeypatch):
+    """Rejections are remembered per renaming pattern (with the task's filter settings and the
+    reason) and a remembered pattern is rejected without Spot, under its remembered reason."""
+    remembered = []
+    monkeypatch.setattr(generate, "remember_rejection",
+                        lambda domain, key, hard, reason: remembered.append((key, hard, reason)))
+    monkeypatch.setattr(generate, "cached_rejection", lambda domain, key, hard: None)
+    spec = SplitSpec("test-1-10", (5, 9), 50)
+    generate.run_task(SMALL, spec, 2, 3)
+    assert remembered and all(k is not None and h is SMALL.hardness and r
+                              for k, h, r in remembered)
+    asked = []
+
+    def planted(domain, key, hard):
+        asked.append((domain.name, key, hard))
+        return "planted reason"
+
+    monkeypatch.setattr(generate, "cached_rejection", planted)
+    result = generate.run_task(SMALL, spec, 2, 3)
+    st = result["stats"]
+    assert result["items"] == [] and st.get("spot_calls", 0) == 0
+    assert st["rejected: planted reason"] == st["cached_rejections"] == len(asked) > 0
+    assert all(d == "symbol" and k is not None and h is SMALL.hardness for d, k, h in asked)
+    assert st["candidates"] == _outcomes(st)
