@@ -4,8 +4,8 @@ mutmut expects one package with its code in ``src/`` and its tests in ``tests/``
 three, so each module is tested in its own workspace ``build/mutation/<module>/``: a copy of its
 package's ``src/``, a copy of ``tests/``, and a ``pyproject.toml`` whose ``[tool.mutmut]`` names
 that one file and the fast tests that concern it. mutmut then runs those tests once per mutant
-(only the tests that reach the mutated function), one worker, so a module takes minutes, not the
-whole suite per mutant.
+(only the tests that reach the mutated function), one worker unless ``--children N``, so a
+module takes minutes, not the whole suite per mutant.
 
 A mutant survives when no fast test fails. Some survivors cannot be killed because they do not
 change behaviour (equivalent mutants); each is listed in ``tests/mutation-equivalent.toml`` with a
@@ -181,10 +181,12 @@ def show(ws: Path, mutant: str) -> str:
     return "\n".join("        " + x for x in lines[:6])
 
 
-def run_one(name: str, t: Target, equivalents: dict[str, str], verbose: bool) -> dict:
+def run_one(
+    name: str, t: Target, equivalents: dict[str, str], verbose: bool, children: int = 1
+) -> dict:
     ws = prepare(name, t)
     start = time.perf_counter()
-    cmd = [str(Path(sys.executable).with_name("mutmut")), "run", "--max-children", "1",
+    cmd = [str(Path(sys.executable).with_name("mutmut")), "run", "--max-children", str(children),
            *t.patterns()]
     # no disk cache: one mutant's DFAs and map pools must not be served to the next (tests/conftest)
     env = dict(os.environ, LTL_DFA_CACHE="off")
@@ -228,6 +230,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--list", action="store_true", help="print the modules and their tests")
     p.add_argument("--diff", action="store_true", help="print each survivor's diff")
     p.add_argument("--json", type=Path, help="also write the summary here")
+    p.add_argument("--children", type=int, default=1,
+                   help="mutants tested at once (mutmut --max-children; default 1: the scores "
+                        "do not depend on it, the wall time does)")
     args = p.parse_args(argv)
     if args.list:
         for n, t in TARGETS.items():
@@ -242,7 +247,7 @@ def main(argv: list[str] | None = None) -> int:
     equivalents = load_equivalents()
     summary, t0 = [], time.perf_counter()
     for n in names:
-        summary.append(run_one(n, TARGETS[n], equivalents.get(n, {}), args.diff))
+        summary.append(run_one(n, TARGETS[n], equivalents.get(n, {}), args.diff, args.children))
         if "error" in summary[-1]:
             print(f"{n}: {summary[-1]['error']}", flush=True)
     total = time.perf_counter() - t0

@@ -16,7 +16,8 @@ from typing import ClassVar
 import numpy as np
 import pytest
 
-from ltl_datagen import generate
+from ltl_datagen import generate, hardness
+from ltl_datagen.blind import make_probes, probe_solved, stack_rows
 from ltl_datagen.config import GenerationConfig, SplitSpec
 from ltl_datagen.domains import SYMBOL
 from ltl_datagen.errors import GenerationError
@@ -226,6 +227,9 @@ def test_timings_add_up_over_tasks(monkeypatch):
     spec = SplitSpec("test-1-10", (1, 10), 3)
     results = [_task(t, [_item(f"f{t}")]) for t in range(3)]
     out, *_ = _run(spec, results)
+    pairs, *_ = _run(SplitSpec("train", (1, 10), 2, pairs=True),
+                     [_task(0, [_item("p"), _item("q")])])
+    assert [type(r["pair_id"]) for r in pairs.rows] == [int, int]
     # one tick per task for the cap's bookkeeping; the wall time spans every call in between
     assert out.timing["blind_cap_s"] == 3.0 and out.timing["total_s"] == 1.5
     assert out.wall_s == 7.0  # start, 2 calls per task, end: 8 ticks, 7 seconds apart
@@ -303,6 +307,14 @@ def test_items_after_the_target_in_the_same_task_are_not_counted():
 
 # ---------------------------------------------------------------- run_task on a real batch
 
+
+@pytest.fixture(autouse=True)
+def fresh_rejection_memory(monkeypatch):
+    """run_task's outcome counts depend on the process's memory of rejected patterns; every test
+    starts from an empty one, so what earlier tests (or an earlier mutant) left cannot leak in."""
+    monkeypatch.setattr(hardness, "_REJECTED", {})
+
+
 #: Default filters, a batch of 20,000 trees of 5-9 elements: about a second a task, and every
 #: outcome occurs (duplicates, canonical forms that change size, each rejection reason, hard).
 SMALL = GenerationConfig(domain="symbol", seed=5, batch_size=20_000)
@@ -314,7 +326,8 @@ def _outcomes(stats: dict) -> int:
     return (stats.get("constant_rejected", 0) + stats.get("size_changed_by_canonical_form", 0)
             + stats.get("duplicate", 0) + stats.get("excluded: formula or skeleton in train", 0)
             + stats.get("hard", 0)
-            + sum(v for k, v in stats.items() if k.startswith("rejected: ")))
+            + sum(v for k, v in stats.items()
+                  if k.startswith("rejected: ") and not k.startswith("rejected: mutant")))
 
 
 def test_run_task_accounts_for_every_candidate_once_and_times_its_phases():
@@ -384,3 +397,27 @@ def test_run_task_consults_and_feeds_the_rejection_memory(monkeypatch):
     assert st["rejected: planted reason"] == st["cached_rejections"] == len(asked) > 0
     assert all(d == "symbol" and k is not None and h is SMALL.hardness for d, k, h in asked)
     assert st["candidates"] == _outcomes(st)
+
+
+def test_run_task_drops_what_a_full_probe_trace_solves_before_spot():
+    """``banned`` probes (full under the split's cap) remove exactly the formulas that accept
+    one of them, candidates and partners alike, and nothing else."""
+    probes = make_probes(SYMBOL, SMALL.hardness.horizon)
+    free = generate.run_task(SMALL, TEST_SPEC, 2, 0)["items"]
+    solved = probe_solved(stack_rows(free, SYMBOL), probes)
+    banned = np.flatnonzero(solved.any(axis=0))[:100]
+    assert banned.size
+    hit = solved[:, banned].any(axis=1)
+    assert 0 < hit.sum() < len(free)
+    capped = generate.run_task(SMALL, TEST_SPEC, 2, 0, banned=banned)
+    assert [r["formula"] for r in capped["items"]] == [r["formula"]
+                                                       for r, h in zip(free, hit) if not h]
+    st = capped["stats"]
+    assert st["rejected: accepts a full blind probe"] >= hit.sum()
+    assert st["candidates"] == _outcomes(st)
+    pairs = generate.run_task(SMALL, SplitSpec("train", (5, 9), 50, pairs=True), 0, 1,
+                              banned=banned)
+    rows = pairs["items"]
+    assert rows and not probe_solved(stack_rows(rows, SYMBOL), probes)[:, banned].any()
+    assert pairs["stats"]["rejected: mutant accepts a full blind probe"] > 0
+    assert pairs["stats"]["candidates"] == _outcomes(pairs["stats"])
