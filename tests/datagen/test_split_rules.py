@@ -421,3 +421,129 @@ def test_run_task_drops_what_a_full_probe_trace_solves_before_spot():
     assert rows and not probe_solved(stack_rows(rows, SYMBOL), probes)[:, banned].any()
     assert pairs["stats"]["rejected: mutant accepts a full blind probe"] > 0
     assert pairs["stats"]["candidates"] == _outcomes(pairs["stats"])
+
+
+class Spies:
+    """Counts what run_task asks of the filter: judge calls (and how many came from the
+    rejection memory) and pattern-memory hits, to check its counters exactly."""
+
+    def __init__(self, monkeypatch) -> None:
+        self.judged = self.judged_cached = self.pattern_hits = self.checks = 0
+        real_judge, real_cached = generate.judge, generate.cached_rejection
+
+        def judge(f, domain, hard):
+            v = real_judge(f, domain, hard)
+            self.judged += 1
+            self.judged_cached += bool(v.cached)
+            return v
+
+        def cached(domain, key, hard):
+            reason = real_cached(domain, key, hard)
+            self.pattern_hits += reason is not None
+            return reason
+
+        monkeypatch.setattr(generate, "judge", judge)
+        monkeypatch.setattr(generate, "cached_rejection", cached)
+
+
+def test_run_task_counts_spot_calls_memory_hits_and_phase_times_exactly(monkeypatch):
+    """With a clock that ticks once per reading, each phase's time is a count of its steps."""
+    monkeypatch.setattr(generate, "time", FakeClock())
+    spies = Spies(monkeypatch)
+    result = generate.run_task(SMALL, TEST_SPEC, 2, 0)
+    st, timing = result["stats"], result["timing"]
+    assert st["spot_calls"] == spies.judged - spies.judged_cached > 1
+    assert st["cached_rejections"] == spies.judged_cached + spies.pattern_hits > 0
+    assert set(timing) == {"sample_s", "constant_filter_s", "spot_and_count_s", "total_s"}
+    assert timing["sample_s"] == 1 and timing["constant_filter_s"] == 2
+    assert timing["spot_and_count_s"] == 1 + spies.pattern_hits + spies.judged
+    assert timing["total_s"] > sum(v for k, v in timing.items() if k != "total_s")
+    pairs = generate.run_task(SMALL, SplitSpec("train", (5, 9), 50, pairs=True), 0, 1)
+    assert set(pairs["timing"]) == {"sample_s", "constant_filter_s", "spot_and_count_s",
+                                    "mutation_s", "total_s"}
+    assert pairs["timing"]["mutation_s"] == pairs["stats"]["hard"] > 1
+
+
+def test_every_partner_a_full_probe_solves_is_refused_and_counted(monkeypatch):
+    """A partner that accepts a full probe is refused and the search goes on; each refusal is
+    one count (here every probe check says yes, so every partner is refused)."""
+    checks = []
+    monkeypatch.setattr(generate, "probe_solved",
+                        lambda stack, probes: checks.append(1) or np.ones((1, probes.size), bool))
+    spec = SplitSpec("train", (5, 9), 50, pairs=True)
+    result = generate.run_task(SMALL, spec, 0, 1, banned=np.array([3]))
+    st = result["stats"]
+    assert result["items"] == [] and st["hard"] == st["no diverse partner"] > 0
+    assert st["rejected: mutant accepts a full blind probe"] == len(checks) > 1
+
+
+def fake_check_factory(calls: list):
+    """A solvability check for Symbol formulas: refuses those holding ``a``, is over its memory
+    cap on those holding ``e`` (both outcomes the generator must count apart)."""
+    from ltl_datagen.errors import AutomatonTooLarge
+
+    def check(f, *, horizon, n_maps, seed):
+        calls.append((str(f), horizon, n_maps, seed))
+        props = f.propositions()
+        if "e" in props:
+            raise AutomatonTooLarge(str(f), "test states", 10, 5)
+        return "a" not in props
+
+    return check
+
+
+def test_run_task_applies_the_solvability_check_to_formulas_and_partners(monkeypatch):
+    calls, loaded = [], []
+    monkeypatch.setattr(generate, "_load_callable",
+                        lambda spec: loaded.append(spec) or fake_check_factory(calls))
+    monkeypatch.setattr(generate, "time", FakeClock())
+    config = GenerationConfig(domain="symbol", seed=5, batch_size=20_000, craft_maps=3,
+                              solvability="somewhere:check")
+    free = generate.run_task(SMALL, TEST_SPEC, 2, 0)["items"]
+    result = generate.run_task(config, TEST_SPEC, 2, 0)
+    st, rows = result["stats"], result["items"]
+    assert loaded == ["somewhere:check"]
+    assert [c[0] for c in calls] == [r["formula"] for r in free]  # each hard formula, once
+    assert all(c[1:3] == (SMALL.hardness.horizon, 3) for c in calls)
+    assert all(c[3] == generate._stable_seed(5, c[0]) for c in calls)
+    props = [parse(r["formula"], SYMBOL).propositions() for r in free]
+    assert [r["formula"] for r in rows] == [
+        r["formula"] for r, p in zip(free, props) if "a" not in p and "e" not in p]
+    assert st["rejected: unsolvable on sampled maps"] == sum("a" in p and "e" not in p
+                                                             for p in props) > 1
+    assert st[f"rejected: {generate.OVER_CAP}"] == sum("e" in p for p in props) > 1
+    assert result["timing"]["solvability_s"] == len(calls)
+    assert st["candidates"] == _outcomes(st)
+    # partners go through the same check: none of a kept pair holds "a" or "e"
+    calls.clear()
+    pairs = generate.run_task(config, SplitSpec("train", (5, 9), 50, pairs=True), 0, 1)
+    assert pairs["items"] and len(calls) > len(pairs["items"]) // 2
+    assert all(not {"a", "e"} & parse(r["formula"], SYMBOL).propositions()
+               for r in pairs["items"])
+
+
+def test_run_task_without_the_constant_filter_or_with_the_tree_prior():
+    for config in (
+        GenerationConfig(domain="symbol", seed=5, batch_size=3000,
+                         hardness=SMALL.hardness.__class__(reject_constant=False)),
+        GenerationConfig(domain="symbol", seed=5, batch_size=20_000, size_prior="trees"),
+    ):
+        result = generate.run_task(config, TEST_SPEC, 2, 0)
+        st = result["stats"]
+        assert st["candidates"] == config.batch_size == _outcomes(st)
+        if not config.hardness.reject_constant:
+            assert st["constant_rejected"] == 0 and st["spot_calls"] > 0
+        else:  # the tree prior draws more large trees than the uniform one
+            sizes = [parse(r["formula"], SYMBOL).size for r in result["items"]]
+            assert sizes and min(sizes) >= 5
+
+
+def test_canonical_forms_at_both_ends_of_the_size_range_are_kept():
+    """A loose filter (no constant filter, ratio up to 0.5) keeps small formulas, so both ends
+    of the range 3-5 are reached; a canonical form outside the range is counted, not kept."""
+    loose = GenerationConfig(domain="symbol", seed=5, batch_size=3000, hardness=SMALL.hardness
+                             .__class__(max_accept_ratio=0.5, reject_constant=False))
+    result = generate.run_task(loose, SplitSpec("test-1-10", (3, 5), 5000), 2, 0)
+    sizes = {parse(r["formula"], SYMBOL).size for r in result["items"]}
+    assert sizes == {3, 4, 5}
+    assert result["stats"]["size_changed_by_canonical_form"] > 0
