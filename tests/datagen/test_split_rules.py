@@ -458,7 +458,11 @@ def test_run_task_counts_spot_calls_memory_hits_and_phase_times_exactly(monkeypa
     assert timing["sample_s"] == 1 and timing["constant_filter_s"] == 2
     assert timing["spot_and_count_s"] == 1 + spies.pattern_hits + spies.judged
     assert timing["total_s"] > sum(v for k, v in timing.items() if k != "total_s")
+    assert set(result) == {"task", "items", "stats", "timing"} and result["task"] == 0
     pairs = generate.run_task(SMALL, SplitSpec("train", (5, 9), 50, pairs=True), 0, 1)
+    assert pairs["task"] == 1
+    formulas = [r["formula"] for r in pairs["items"]]
+    assert len(set(formulas)) == len(formulas)  # no partner twice, no partner as a candidate
     assert set(pairs["timing"]) == {"sample_s", "constant_filter_s", "spot_and_count_s",
                                     "mutation_s", "total_s"}
     assert pairs["timing"]["mutation_s"] == pairs["stats"]["hard"] > 1
@@ -467,18 +471,29 @@ def test_run_task_counts_spot_calls_memory_hits_and_phase_times_exactly(monkeypa
 def test_every_partner_a_full_probe_solves_is_refused_and_counted(monkeypatch):
     """A partner that accepts a full probe is refused and the search goes on; each refusal is
     one count (here every probe check says yes, so every partner is refused)."""
-    checks = []
+    checks, proposed = [], []
     monkeypatch.setattr(generate, "probe_solved",
                         lambda stack, probes: checks.append(1) or np.ones((1, probes.size), bool))
+    real = generate.find_partner
+
+    def find_partner(*args):
+        v = real(*args)
+        if v is not None:
+            proposed.append(str(v.formula))
+        return v
+
+    monkeypatch.setattr(generate, "find_partner", find_partner)
     spec = SplitSpec("train", (5, 9), 50, pairs=True)
     result = generate.run_task(SMALL, spec, 0, 1, banned=np.array([3]))
     st = result["stats"]
     assert result["items"] == [] and st["hard"] == st["no diverse partner"] > 0
-    assert st["rejected: mutant accepts a full blind probe"] == len(checks) > 1
+    assert st["rejected: mutant accepts a full blind probe"] == len(checks) == len(proposed)
+    # a refused partner is never proposed again, and the search goes on after a refusal
+    assert len(set(proposed)) == len(proposed) and len(proposed) > st["hard"]
 
 
 def fake_check_factory(calls: list):
-    """A solvability check for Symbol formulas: refuses those holding ``a``, is over its memory
+    """A solvability check for Symbol formulas: refuses those holding ``b``, is over its memory
     cap on those holding ``e`` (both outcomes the generator must count apart)."""
     from ltl_datagen.errors import AutomatonTooLarge
 
@@ -487,7 +502,7 @@ def fake_check_factory(calls: list):
         props = f.propositions()
         if "e" in props:
             raise AutomatonTooLarge(str(f), "test states", 10, 5)
-        return "a" not in props
+        return "b" not in props
 
     return check
 
@@ -507,18 +522,18 @@ def test_run_task_applies_the_solvability_check_to_formulas_and_partners(monkeyp
     assert all(c[1:3] == (SMALL.hardness.horizon, 3) for c in calls)
     assert all(c[3] == generate._stable_seed(5, c[0]) for c in calls)
     props = [parse(r["formula"], SYMBOL).propositions() for r in free]
-    assert [r["formula"] for r in rows] == [
-        r["formula"] for r, p in zip(free, props) if "a" not in p and "e" not in p]
-    assert st["rejected: unsolvable on sampled maps"] == sum("a" in p and "e" not in p
-                                                             for p in props) > 1
+    kept = [r["formula"] for r, p in zip(free, props) if "b" not in p and "e" not in p]
+    refused = sum("b" in p and "e" not in p for p in props)
+    assert [r["formula"] for r in rows] == kept and refused != len(kept)  # counts tell apart
+    assert st["rejected: unsolvable on sampled maps"] == refused > 1
     assert st[f"rejected: {generate.OVER_CAP}"] == sum("e" in p for p in props) > 1
     assert result["timing"]["solvability_s"] == len(calls)
     assert st["candidates"] == _outcomes(st)
-    # partners go through the same check: none of a kept pair holds "a" or "e"
+    # partners go through the same check: none of a kept pair holds "b" or "e"
     calls.clear()
-    pairs = generate.run_task(config, SplitSpec("train", (5, 9), 50, pairs=True), 0, 1)
+    pairs = generate.run_task(config, SplitSpec("train", (5, 9), 50, pairs=True), 0, 4)
     assert pairs["items"] and len(calls) > len(pairs["items"]) // 2
-    assert all(not {"a", "e"} & parse(r["formula"], SYMBOL).propositions()
+    assert all(not {"b", "e"} & parse(r["formula"], SYMBOL).propositions()
                for r in pairs["items"])
 
 
@@ -533,6 +548,11 @@ def test_run_task_without_the_constant_filter_or_with_the_tree_prior():
         assert st["candidates"] == config.batch_size == _outcomes(st)
         if not config.hardness.reject_constant:
             assert st["constant_rejected"] == 0 and st["spot_calls"] > 0
+            # no banned probe given is no probe banned (the constant trace, probe 0, included)
+            probes = make_probes(SYMBOL, config.hardness.horizon)
+            assert probe_solved(stack_rows(result["items"], SYMBOL), probes)[:, 0].any()
+            empty = generate.run_task(config, TEST_SPEC, 2, 0, banned=np.zeros(0, np.int64))
+            assert empty["items"] == result["items"]
         else:  # the tree prior draws more large trees than the uniform one
             sizes = [parse(r["formula"], SYMBOL).size for r in result["items"]]
             assert sizes and min(sizes) >= 5
