@@ -114,11 +114,9 @@ TARGETS: dict[str, Target] = {
         "tests/agent/test_agent_training.py::test_a_run_trains_in_one_process_at_a_time")),
 }
 
-#: Slow modules (their tests take 30-40 s a run; solvability: 12 minutes at 100%), most with
-#: their equivalents not listed yet (issue 13). Run them by name (``python scripts/mutation.py
-#: envs.craft.planner``) or with ``--all``.
-DEFAULT_SKIP = ("datagen.automaton", "datagen.generate", "envs.vector", "envs.craft.planner",
-                "envs.solvability")
+#: Not in the default run: automaton (989 mutants; a partial run went at about 2.5 hours on one
+#: worker, not yet measured whole). Run it by name, with ``--children 2`` on a quiet machine.
+DEFAULT_SKIP = ("datagen.automaton",)
 
 
 def load_equivalents() -> dict[str, dict[str, str]]:
