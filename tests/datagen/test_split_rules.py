@@ -22,6 +22,7 @@ from ltl_datagen.config import GenerationConfig, SplitSpec
 from ltl_datagen.domains import SYMBOL
 from ltl_datagen.errors import GenerationError
 from ltl_datagen.formula import parse
+from ltl_datagen.hardness import HardnessConfig
 
 
 class ScriptedPool:
@@ -428,7 +429,7 @@ class Spies:
     rejection memory) and pattern-memory hits, to check its counters exactly."""
 
     def __init__(self, monkeypatch) -> None:
-        self.judged = self.judged_cached = self.pattern_hits = self.checks = 0
+        self.judged = self.judged_cached = self.pattern_hits = 0
         real_judge, real_cached = generate.judge, generate.cached_rejection
 
         def judge(f, domain, hard):
@@ -540,7 +541,7 @@ def test_run_task_applies_the_solvability_check_to_formulas_and_partners(monkeyp
 def test_run_task_without_the_constant_filter_or_with_the_tree_prior():
     for config in (
         GenerationConfig(domain="symbol", seed=5, batch_size=3000,
-                         hardness=SMALL.hardness.__class__(reject_constant=False)),
+                         hardness=HardnessConfig(reject_constant=False)),
         GenerationConfig(domain="symbol", seed=5, batch_size=20_000, size_prior="trees"),
     ):
         result = generate.run_task(config, TEST_SPEC, 2, 0)
@@ -561,8 +562,8 @@ def test_run_task_without_the_constant_filter_or_with_the_tree_prior():
 def test_canonical_forms_at_both_ends_of_the_size_range_are_kept():
     """A loose filter (no constant filter, ratio up to 0.5) keeps small formulas, so both ends
     of the range 3-5 are reached; a canonical form outside the range is counted, not kept."""
-    loose = GenerationConfig(domain="symbol", seed=5, batch_size=3000, hardness=SMALL.hardness
-                             .__class__(max_accept_ratio=0.5, reject_constant=False))
+    loose = GenerationConfig(domain="symbol", seed=5, batch_size=3000, hardness=HardnessConfig(
+        max_accept_ratio=0.5, reject_constant=False))
     result = generate.run_task(loose, SplitSpec("test-1-10", (3, 5), 5000), 2, 0)
     sizes = {parse(r["formula"], SYMBOL).size for r in result["items"]}
     assert sizes == {3, 4, 5}

@@ -27,6 +27,8 @@ from ltl_envs.errors import (
 )
 from ltl_envs.solvability import candidate_maps, craft_solvable
 
+from .craft_runs import lasting_acceptance, rollout
+
 
 def _trace_sets(valuations):
     return [{p for b, p in enumerate(W.ALPHABET) if (int(v) >> b) & 1} for v in valuations]
@@ -177,24 +179,8 @@ def _random_search(world_map, dfa, horizon, n, rng, first_lasting=False):
     # Bias half of them towards moving straight, which random search otherwise rarely does.
     actions[: n // 2] = np.repeat(rng.integers(0, 5, (n // 2, horizon // 3 + 1)), 3, axis=1)[
         :, :horizon]
-    w = W.WorldBatch(np.repeat(world_map.objects[None], n, 0), np.full(n, world_map.robot),
-                     np.full(n, world_map.direction), np.zeros((n, 4), dtype=np.int64))
-    feats = W.features(w)
-    vals = []
-    for t in range(horizon):
-        w = W.step(w, actions[:, t])
-        after = W.features(w)
-        vals.append(W.transition_valuations(feats, after))
-        feats = after
-    vals = np.stack(vals, 1)
-    local = dfa.local_valuations(vals, W.ALPHABET)
-    state = np.zeros(n, dtype=np.int64)
-    lasting = np.full(n, -1)
-    for t in range(horizon):
-        state = dfa.table[state, local[:, t]]
-        acc = dfa.accepting[state]
-        lasting = np.where(acc & (lasting < 0), t + 1, np.where(acc, lasting, -1))
-    accepted = dfa.accepting[state]
+    vals = rollout(world_map, actions)[1]
+    accepted, lasting = lasting_acceptance(dfa, vals)
     if first_lasting:
         return int(lasting[accepted].min()) if accepted.any() else 99
     return int(accepted.sum()), vals

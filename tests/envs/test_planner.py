@@ -22,38 +22,16 @@ from ltl_envs.craft.closer import closer_until
 from ltl_envs.craft.env import compile_craft
 from ltl_envs.craft.maps import MapBank
 
+from .craft_runs import lasting_acceptance, rollout
+
 HORIZON = 6
 SEQUENCES = np.array(list(product(range(5), repeat=HORIZON)), dtype=np.int64)  # (15625, 6)
 BANK = MapBank(HORIZON, bank_size=12)
 
 
-def _rollout(world_map: W.CraftMap, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """World ids (n, T + 1) and packed step valuations (n, T) of action sequences (n, T)."""
-    n, horizon = actions.shape
-    w = W.WorldBatch(np.repeat(world_map.objects[None], n, 0), np.full(n, world_map.robot),
-                     np.full(n, world_map.direction), np.zeros((n, W.N_RESOURCES), np.int64))
-    ids, vals = [w.world_id()], []
-    before = W.features(w)
-    for t in range(horizon):
-        w = W.step(w, actions[:, t])
-        after = W.features(w)
-        vals.append(W.transition_valuations(before, after))
-        ids.append(w.world_id())
-        before = after
-    return np.stack(ids, 1), np.stack(vals, 1)
-
-
 def _brute_force(world_map: W.CraftMap, dfa) -> tuple[np.ndarray, np.ndarray]:
-    """Per sequence: accepted (n,) and the first step from which it stays accepting (n,)."""
-    _, vals = _rollout(world_map, SEQUENCES)
-    local = dfa.local_valuations(vals, W.ALPHABET)
-    state = np.zeros(len(SEQUENCES), dtype=np.int64)
-    lasting = np.full(len(SEQUENCES), -1)
-    for t in range(HORIZON):
-        state = dfa.table[state, local[:, t]]
-        acc = dfa.accepting[state]
-        lasting = np.where(acc, np.where(lasting < 0, t + 1, lasting), -1)
-    return dfa.accepting[state], lasting
+    """Per sequence of SEQUENCES: accepted (n,) and the first step from which it stays accepting."""
+    return lasting_acceptance(dfa, rollout(world_map, SEQUENCES)[1])
 
 
 def test_world_graph_holds_exactly_the_reachable_states_and_their_steps():
@@ -61,7 +39,7 @@ def test_world_graph_holds_exactly_the_reachable_states_and_their_steps():
         world_map = BANK.map(j)
         g = planner.world_graph(world_map, HORIZON)
         assert g.next.dtype == np.int32 and g.valuation.dtype == np.int32
-        ids, vals = _rollout(world_map, SEQUENCES)
+        ids, vals = rollout(world_map, SEQUENCES)
         # follow every sequence through the graph from state 0 alongside the simulation
         node = np.zeros(len(SEQUENCES), dtype=np.int64)
         node_ids = {0: {int(ids[0, 0])}}
