@@ -221,6 +221,17 @@ def run_one(
             "seconds": round(seconds, 1), "stale": stale}
 
 
+def _positive(text: str) -> int:
+    """argparse type: an integer of at least 1 (mutmut's --max-children)."""
+    try:
+        n = int(text)
+    except ValueError:
+        n = 0
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"must be a whole number of at least 1, not {text!r}")
+    return n
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("modules", nargs="*", help=f"default: all but {', '.join(DEFAULT_SKIP)}")
@@ -228,7 +239,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--list", action="store_true", help="print the modules and their tests")
     p.add_argument("--diff", action="store_true", help="print each survivor's diff")
     p.add_argument("--json", type=Path, help="also write the summary here")
-    p.add_argument("--children", type=int, default=1,
+    p.add_argument("--children", type=_positive, default=1,
                    help="mutants tested at once (mutmut --max-children; default 1: the scores "
                         "do not depend on it, the wall time does)")
     args = p.parse_args(argv)
