@@ -17,12 +17,19 @@ Usage::
     python scripts/mutation.py                     # every module of TARGETS
     python scripts/mutation.py agent.curriculum    # some of them
     python scripts/mutation.py --list              # the modules and their tests
+    python scripts/mutation.py datagen.automaton --resume   # go on after an interruption
+
+``--resume`` keeps a module's workspace when its source, its tests and its mutmut configuration
+are byte for byte those of the interrupted run (a fingerprint file says so) and tests only the
+mutants that have no verdict yet; mutmut writes each verdict as it lands, so a run stopped at any
+point loses only the mutants in flight. Anything changed, and it starts over.
 """
 
 from __future__ import annotations
 
 import argparse
 import fnmatch
+import hashlib
 import json
 import os
 import shutil
@@ -134,6 +141,26 @@ def _toml_list(items: list[str] | tuple[str, ...]) -> str:
     return "[" + ", ".join(json.dumps(i) for i in items) + "]"
 
 
+def fingerprint(t: Target) -> str:
+    """SHA-256 over what a module's verdicts depend on: its package source, the tests, this
+    script (which writes the mutmut configuration) and the pytest configuration."""
+    h = hashlib.sha256()
+    top = t.module.split("/")[0]
+    files = sorted((ROOT / t.src / top).rglob("*.py")) + sorted((ROOT / "tests").rglob("*"))
+    for f in [*files, Path(__file__).resolve(), ROOT / "pyproject.toml"]:
+        if f.is_file() and "__pycache__" not in f.parts:
+            h.update(str(f.relative_to(ROOT)).encode() + b"\0" + f.read_bytes() + b"\0")
+    return h.hexdigest()
+
+
+def resumable(name: str, t: Target) -> bool:
+    """Whether ``build/mutation/<name>`` holds an interrupted run of exactly this code."""
+    ws = WORK / name
+    stamp = ws / "fingerprint"
+    meta = ws / "mutants" / "src" / (t.module + ".meta")
+    return stamp.exists() and meta.exists() and stamp.read_text().strip() == fingerprint(t)
+
+
 def prepare(name: str, t: Target) -> Path:
     """A fresh workspace for one module (src copy, tests copy, mutmut and pytest config)."""
     ws = WORK / name
@@ -159,6 +186,7 @@ def prepare(name: str, t: Target) -> Path:
         "addopts = \"--strict-markers\"\n",
         encoding="utf-8",
     )
+    (ws / "fingerprint").write_text(fingerprint(t) + "\n")
     return ws
 
 
@@ -180,21 +208,37 @@ def show(ws: Path, mutant: str) -> str:
 
 
 def run_one(
-    name: str, t: Target, equivalents: dict[str, str], verbose: bool, children: int = 1
+    name: str, t: Target, equivalents: dict[str, str], verbose: bool, children: int = 1,
+    resume: bool = False,
 ) -> dict:
-    ws = prepare(name, t)
     start = time.perf_counter()
-    cmd = [str(Path(sys.executable).with_name("mutmut")), "run", "--max-children", str(children),
-           *t.patterns()]
-    # no disk cache: one mutant's DFAs and map pools must not be served to the next (tests/conftest)
-    env = dict(os.environ, LTL_DFA_CACHE="off")
-    proc = subprocess.run(cmd, cwd=ws, capture_output=True, text=True, env=env)
+    todo: list[str] = t.patterns()
+    if resume and resumable(name, t):
+        ws = WORK / name
+        todo = sorted(k for k, v in results(ws, t).items() if v is None)
+        print(f"{name}: resuming, {len(todo)} mutant(s) without a verdict", flush=True)
+    else:
+        if resume:
+            print(f"{name}: nothing to resume (no workspace, or the code changed); from the start",
+                  flush=True)
+        ws = prepare(name, t)
+    proc = None
+    if todo:
+        cmd = [str(Path(sys.executable).with_name("mutmut")), "run", "--max-children",
+               str(children), *todo]
+        # no disk cache: one mutant's DFAs and map pools must not be served to the next
+        # (tests/conftest)
+        env = dict(os.environ, LTL_DFA_CACHE="off")
+        proc = subprocess.run(cmd, cwd=ws, capture_output=True, text=True, env=env)
+        with (ws / "mutmut-run.log").open("a", encoding="utf-8") as log:
+            log.write(proc.stdout + proc.stderr)
     seconds = time.perf_counter() - start
-    (ws / "mutmut-run.log").write_text(proc.stdout + proc.stderr)
     meta = ws / "mutants" / "src" / (t.module + ".meta")
     if not meta.exists():
-        tail = "\n".join((proc.stdout + proc.stderr).splitlines()[-15:])
-        return {"module": name, "error": f"mutmut run failed (exit {proc.returncode}):\n{tail}",
+        out = "" if proc is None else proc.stdout + proc.stderr
+        tail = "\n".join(out.splitlines()[-15:])
+        code = "none" if proc is None else proc.returncode
+        return {"module": name, "error": f"mutmut run failed (exit {code}):\n{tail}",
                 "seconds": seconds}
     codes = results(ws, t)
     killed = sorted(k for k, v in codes.items() if v in KILLED)
@@ -242,6 +286,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--children", type=_positive, default=1,
                    help="mutants tested at once (mutmut --max-children; default 1: the scores "
                         "do not depend on it, the wall time does)")
+    p.add_argument("--resume", action="store_true",
+                   help="go on with an interrupted run of the same code (see above)")
     args = p.parse_args(argv)
     if args.list:
         for n, t in TARGETS.items():
@@ -256,7 +302,8 @@ def main(argv: list[str] | None = None) -> int:
     equivalents = load_equivalents()
     summary, t0 = [], time.perf_counter()
     for n in names:
-        summary.append(run_one(n, TARGETS[n], equivalents.get(n, {}), args.diff, args.children))
+        summary.append(run_one(n, TARGETS[n], equivalents.get(n, {}), args.diff, args.children,
+                               args.resume))
         if "error" in summary[-1]:
             print(f"{n}: {summary[-1]['error']}", flush=True)
     total = time.perf_counter() - t0
