@@ -36,7 +36,7 @@ def _run(
 
 
 @pytest.mark.parametrize("fused", [True, False], ids=["fused", "per-kind"])
-@pytest.mark.parametrize("model,layers", [("ours", 1), ("ours", 2), ("no-time", 1)])
+@pytest.mark.parametrize("model,layers", [("ours", 1), ("ours", 2), ("ours", 3), ("no-time", 1)])
 def test_batched_tree_matches_reference_outputs_and_gradients(model, layers, fused):
     torch.manual_seed(0)
     agent = build_agent(symbol_spec(), small_config(model=model, layers=layers))

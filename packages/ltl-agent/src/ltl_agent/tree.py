@@ -401,17 +401,23 @@ class TreeState:
 class FusedWeights:
     """Every module's weights laid out for :meth:`TreeNetwork.forward_fused` (lists by module).
 
-    ``pre[m]`` (in, out) maps [features, down message, previous state of every layer] to
+    ``pre[m]`` (in, out) maps [features, down message, first layer's previous state] to
     [r and z inputs (2H, input and hidden products summed), candidate input product (H),
-    candidate hidden product (H), hidden products of layers 2.. (3H each)] for GRUs, or to the
-    first layer's pre-activation (H) for the feed-forward "no time" model (which reads neither
-    messages nor state across time). ``child[m]`` maps a node's concatenated child messages to
-    the first layer's (3H or H) input products; ``ih`` are upper layers' input products, ``out``
-    the message layer, ``up`` its up half (leaves).
+    candidate hidden product (H)] for GRUs, or to the first layer's pre-activation (H) for the
+    feed-forward "no time" model (which reads neither messages nor state across time).
+    ``upper[m]`` (GRUs of 2 layers or more) maps the previous states of layers 2.. to their
+    hidden products (3H each; block-diagonal). They are two products, not one over all inputs,
+    because one would multiply the zero blocks between the layers: with Craft's 2 layers of 64
+    and 96 feature + message inputs, 57% of one (224, 448) matrix, against none of (160, 256) and
+    (64, 192). ``child[m]`` maps a node's concatenated child messages to the first layer's (3H or
+    H) input products; ``ih`` are upper layers' input products, ``out`` the message layer,
+    ``up`` its up half (leaves).
     """
 
     pre: list[torch.Tensor]
     pre_bias: list[torch.Tensor]
+    upper: list[torch.Tensor]
+    upper_bias: list[torch.Tensor]
     child: list[torch.Tensor | None]
     ih: list[list[torch.Tensor]]
     ih_bias: list[list[torch.Tensor]]
@@ -425,32 +431,29 @@ class FusedWeights:
     @classmethod
     def build(cls, net: TreeNetwork, versions: tuple[int, ...], grad: bool) -> FusedWeights:
         F_, S, H, L = net._features, net.message, net.hidden, net.layers
-        w = cls([], [], [], [[] for _ in range(L - 1)], [[] for _ in range(L - 1)], [], [], [],
-                [], versions, grad)
+        w = cls([], [], [], [], [], [[] for _ in range(L - 1)], [[] for _ in range(L - 1)], [],
+                [], [], [], versions, grad)
         for sub in net._net_list:
             first = sub.cells[0]
             if net.recurrent:
                 w_ih, b_ih = first.weight_ih, first.bias_ih
                 w_hh, b_hh = first.weight_hh, first.bias_hh
-                w_fd = w_ih[:, : F_ + S].t()  # (F + S, 3H)
-                width = 4 * H + 3 * H * (L - 1)
                 zero = w_ih.new_zeros
-                rows = [
-                    torch.cat([w_fd, zero(F_ + S, width - 3 * H)], 1),
-                    torch.cat([w_hh[: 2 * H].t(), zero(H, H), w_hh[2 * H :].t(),
-                               zero(H, width - 4 * H)], 1),
-                ]
-                bias = [b_ih[: 2 * H] + b_hh[: 2 * H], b_ih[2 * H :], b_hh[2 * H :]]
+                w.pre.append(torch.cat([
+                    torch.cat([w_ih[:, : F_ + S].t(), zero(F_ + S, H)], 1),  # (F + S, 4H)
+                    torch.cat([w_hh[: 2 * H].t(), zero(H, H), w_hh[2 * H :].t()], 1),  # (H, 4H)
+                ], 0))
+                w.pre_bias.append(torch.cat([b_ih[: 2 * H] + b_hh[: 2 * H], b_ih[2 * H :],
+                                             b_hh[2 * H :]]))
+                if L > 1:
+                    w.upper.append(torch.block_diag(
+                        *(sub.cells[layer].weight_hh.t() for layer in range(1, L))))
+                    w.upper_bias.append(torch.cat([sub.cells[layer].bias_hh
+                                                   for layer in range(1, L)]))
                 for layer in range(1, L):
                     cell = sub.cells[layer]
-                    rows.append(torch.cat([zero(H, 4 * H + 3 * H * (layer - 1)),
-                                           cell.weight_hh.t(),
-                                           zero(H, width - 4 * H - 3 * H * layer)], 1))
-                    bias.append(cell.bias_hh)
                     w.ih[layer - 1].append(cell.weight_ih.t().contiguous())
                     w.ih_bias[layer - 1].append(cell.bias_ih)
-                w.pre.append(torch.cat(rows, 0))
-                w.pre_bias.append(torch.cat(bias))
             else:
                 w_ih = first.weight
                 w.pre.append(w_ih[:, :F_].t().contiguous())
@@ -563,19 +566,31 @@ class TreeNetwork(nn.Module):
         n, S, H, L = plan.pad, self.message, self.hidden, self.layers
         recurrent = self.recurrent
         x = features.index_select(0, plan.km_env)
+        km_sizes = [c for _, c in plan.km_groups]
+        upper = None
         if recurrent:
             if prev is None:
-                rest = x.new_zeros(n, S + L * H)
+                x = torch.cat([x, x.new_zeros(n, S + H)], 1)
+                if L > 1:  # no previous state: the upper layers' hidden products are the bias
+                    upper = torch.cat([w.upper_bias[mod].expand(c, -1)
+                                       for mod, c in plan.km_groups])
             else:
-                rest = torch.cat([
-                    prev.down.index_select(0, plan.km_prev_parent),
-                    prev.hidden.index_select(0, plan.km_prev_self).reshape(n, L * H),
-                ], 1)
-            x = torch.cat([x, rest], 1)
+                # split, not slices: its backward is one concatenation, no zero-filled buffers
+                h_km = prev.hidden.index_select(0, plan.km_prev_self).view(n, L * H)
+                h_first, *h_upper = h_km.split([H, (L - 1) * H], 1) if L > 1 else (h_km,)
+                x = torch.cat([x, prev.down.index_select(0, plan.km_prev_parent), h_first], 1)
+                if h_upper:
+                    upper = torch.cat([
+                        torch.addmm(w.upper_bias[mod], part, w.upper[mod])
+                        for (mod, _), part in zip(plan.km_groups, h_upper[0].split(km_sizes))
+                    ])
         pre = torch.cat([
             torch.addmm(w.pre_bias[mod], part, w.pre[mod])
-            for (mod, _), part in zip(plan.km_groups, x.split([c for _, c in plan.km_groups]))
-        ]).index_select(0, plan.km_inverse)
+            for (mod, _), part in zip(plan.km_groups, x.split(km_sizes))
+        ])
+        if upper is not None:
+            pre = torch.cat([pre, upper], 1)
+        pre = pre.index_select(0, plan.km_inverse)
         level_sizes = [le - ls for ls, le, _, _ in plan.levels]
         pre_parts = pre.split(level_sizes)
         if recurrent and prev is not None:
