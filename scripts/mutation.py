@@ -23,6 +23,12 @@ Usage::
 are byte for byte those of the interrupted run (a fingerprint file says so) and tests only the
 mutants that have no verdict yet; mutmut writes each verdict as it lands, so a run stopped at any
 point loses only the mutants in flight. Anything changed, and it starts over.
+
+``--retest-survivors`` is for after writing tests against a finished run's survivors: when the
+module's package source is byte for byte the workspace's copy, it brings in the current tests and
+configuration and tests again every mutant that was not killed, keeping the kills. That is sound
+when tests were added or made stricter (a kill stays a kill), not when a test was weakened or
+removed: then run the module from the start.
 """
 
 from __future__ import annotations
@@ -161,6 +167,28 @@ def resumable(name: str, t: Target) -> bool:
     return stamp.exists() and meta.exists() and stamp.read_text().strip() == fingerprint(t)
 
 
+def same_source(name: str, t: Target) -> bool:
+    """Whether the workspace's copy of the module's package equals the package now."""
+    top = t.module.split("/")[0]
+    here, there = ROOT / t.src / top, WORK / name / "src" / top
+    mine = sorted(f.relative_to(here) for f in here.rglob("*.py") if "__pycache__" not in f.parts)
+    theirs = sorted(f.relative_to(there) for f in there.rglob("*.py")
+                    if "__pycache__" not in f.parts)
+    return mine == theirs and all((here / f).read_bytes() == (there / f).read_bytes()
+                                  for f in mine)
+
+
+def refresh_tests(name: str, t: Target) -> Path:
+    """The current tests and configuration in an existing workspace, its verdicts kept."""
+    ws = WORK / name
+    shutil.rmtree(ws / "tests")
+    shutil.copytree(ROOT / "tests", ws / "tests",
+                    ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+    _write_config(ws, t)
+    (ws / "fingerprint").write_text(fingerprint(t) + "\n")
+    return ws
+
+
 def prepare(name: str, t: Target) -> Path:
     """A fresh workspace for one module (src copy, tests copy, mutmut and pytest config)."""
     ws = WORK / name
@@ -170,6 +198,14 @@ def prepare(name: str, t: Target) -> Path:
     top = t.module.split("/")[0]
     shutil.copytree(ROOT / t.src / top, ws / "src" / top, ignore=ignore)
     shutil.copytree(ROOT / "tests", ws / "tests", ignore=ignore)
+    _write_config(ws, t)
+    (ws / "fingerprint").write_text(fingerprint(t) + "\n")
+    return ws
+
+
+def _write_config(ws: Path, t: Target) -> None:
+    """The workspace's ``pyproject.toml``: mutmut's settings for this target, pytest's markers."""
+    top = t.module.split("/")[0]
     pytest_cfg = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["pytest"]
     ini = pytest_cfg["ini_options"]
     (ws / "pyproject.toml").write_text(
@@ -186,8 +222,6 @@ def prepare(name: str, t: Target) -> Path:
         "addopts = \"--strict-markers\"\n",
         encoding="utf-8",
     )
-    (ws / "fingerprint").write_text(fingerprint(t) + "\n")
-    return ws
 
 
 def results(ws: Path, t: Target) -> dict[str, int | None]:
@@ -209,17 +243,23 @@ def show(ws: Path, mutant: str) -> str:
 
 def run_one(
     name: str, t: Target, equivalents: dict[str, str], verbose: bool, children: int = 1,
-    resume: bool = False,
+    resume: bool = False, retest: bool = False,
 ) -> dict:
     start = time.perf_counter()
     todo: list[str] = t.patterns()
+    meta = WORK / name / "mutants" / "src" / (t.module + ".meta")
     if resume and resumable(name, t):
         ws = WORK / name
         todo = sorted(k for k, v in results(ws, t).items() if v is None)
         print(f"{name}: resuming, {len(todo)} mutant(s) without a verdict", flush=True)
+    elif retest and meta.exists() and same_source(name, t):
+        ws = refresh_tests(name, t)
+        todo = sorted(k for k, v in results(ws, t).items() if v not in KILLED)
+        print(f"{name}: same source, current tests: {len(todo)} mutant(s) not killed, tested "
+              "again (kills kept)", flush=True)
     else:
-        if resume:
-            print(f"{name}: nothing to resume (no workspace, or the code changed); from the start",
+        if resume or retest:
+            print(f"{name}: no workspace of this source to go on with; from the start",
                   flush=True)
         ws = prepare(name, t)
     proc = None
@@ -288,6 +328,8 @@ def main(argv: list[str] | None = None) -> int:
                         "do not depend on it, the wall time does)")
     p.add_argument("--resume", action="store_true",
                    help="go on with an interrupted run of the same code (see above)")
+    p.add_argument("--retest-survivors", action="store_true",
+                   help="same source, tests added: test only the mutants not killed (see above)")
     args = p.parse_args(argv)
     if args.list:
         for n, t in TARGETS.items():
@@ -303,7 +345,7 @@ def main(argv: list[str] | None = None) -> int:
     summary, t0 = [], time.perf_counter()
     for n in names:
         summary.append(run_one(n, TARGETS[n], equivalents.get(n, {}), args.diff, args.children,
-                               args.resume))
+                               args.resume, args.retest_survivors))
         if "error" in summary[-1]:
             print(f"{n}: {summary[-1]['error']}", flush=True)
     total = time.perf_counter() - t0
