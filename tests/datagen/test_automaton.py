@@ -297,3 +297,139 @@ def test_run_reads_batches_of_traces_as_accepts_reads_one():
         sets = [{p for k, p in enumerate(names) if (int(v) >> k) & 1} for v in traces[i, j]]
         assert dfa.accepts(sets) == bool(dfa.accepting[finals[i, j]])
     assert dfa.run(np.zeros((3, 0), dtype=np.int64)).tolist() == [0, 0, 0]
+
+
+def test_a_dfa_holds_int32_and_bool_arrays_it_owns_read_only():
+    """Tables arrive as int64, lists or Fortran order; a DFA keeps contiguous int32 / bool copies
+    that nobody can write into (environments share them across episodes)."""
+    table = np.asfortranarray(np.array([[0, 1], [1, 1]], dtype=np.int64))
+    accepting = [0, 1]
+    dfa = DFA(("a",), table, accepting)
+    assert dfa.table.dtype == np.int32 and dfa.table.flags.c_contiguous
+    assert dfa.accepting.dtype == np.bool_ and dfa.accepting.tolist() == [False, True]
+    for arr in (dfa.table, dfa.accepting):
+        with pytest.raises(ValueError, match="read-only"):
+            arr[0] = 1
+    table[0, 0] = 1  # the caller's array stays the caller's
+    assert dfa.table[0, 0] == 0
+    assert dfa.gather_bits(("b", "a")).dtype == np.int64
+
+
+def test_dfa_errors_name_the_expected_shape_and_the_bad_part():
+    from ltl_datagen.errors import LtlDatagenError
+
+    with pytest.raises(LtlDatagenError, match=r"has shape \(2, 4\), expected \(states, 2\)$"):
+        DFA(("a",), np.zeros((2, 4), dtype=np.int32), np.zeros(2, dtype=bool))
+    with pytest.raises(LtlDatagenError,
+                       match=r"^DFA accepting mask does not match the number of states$"):
+        DFA(("a",), np.zeros((2, 2), dtype=np.int32), np.zeros(3, dtype=bool))
+    # the largest state number is n - 1: n is refused, n - 1 is kept
+    with pytest.raises(LtlDatagenError,
+                       match=r"^DFA table refers to a state that does not exist$"):
+        DFA(("a",), np.array([[0, 2], [1, 1]]), np.zeros(2, dtype=bool))
+    with pytest.raises(LtlDatagenError, match="does not exist"):
+        DFA(("a",), np.array([[0, -1], [1, 1]]), np.zeros(2, dtype=bool))
+    assert DFA(("a",), np.array([[0, 1], [1, 1]]), np.zeros(2, dtype=bool)).n_states == 2
+    with pytest.raises(ValueError, match=r"^LTLf traces are non-empty$"):
+        compile_formula("F a").accepts([])
+
+
+def test_compile_formula_names_what_is_wrong_with_its_propositions():
+    from ltl_datagen.errors import LtlDatagenError
+
+    with pytest.raises(LtlDatagenError,
+                       match=r"^formula 'a & z' names \['z'\] outside \['a', 'b'\]$"):
+        compile_formula("a & z", ["a", "b"])
+    with pytest.raises(LtlDatagenError, match=r"^duplicate propositions in \['a', 'b', 'a'\]$"):
+        compile_formula("a", ["a", "b", "a"])
+
+
+def test_valuations_and_traces_of_other_integer_and_bool_dtypes_read_as_ints():
+    """uint64 valuations (numpy refuses to shift them by int64 bit positions) and bool traces
+    (which would index as masks) are read as the integers they hold."""
+    from ltl_datagen.domains import SYMBOL
+
+    dfa = compile_formula(parse("F (b & X d)"))
+    v = np.array([0b00010, 0b01010, 0b10101])
+    assert dfa.local_valuations(v.astype(np.uint64), SYMBOL).tolist() == [1, 3, 0]
+    one = compile_formula(parse("a & X !a"))
+    as_int = one.run(np.array([[1, 0], [1, 1], [0, 0]]))
+    assert one.run(np.array([[True, False], [True, True], [False, False]])).tolist() == \
+        as_int.tolist()
+    assert one.accepting[as_int].tolist() == [True, False, False]
+
+
+def _two_counter_nfa(rng, init, a_len=65, b_len=64):
+    """A nondeterministic automaton as the subset constructions take it (edges with valuation
+    masks, valuations 0..3): from the initial state, two counters run at once, one counting
+    valuations with bit 0 modulo ``a_len``, the other those with bit 1 modulo ``b_len``; so its
+    subsets are the reachable pairs of counter values. States are numbered at random with the
+    initial one at ``init``; every state number from 0 to ``a_len + b_len`` is in use."""
+    n = 1 + a_len + b_len
+    width = 4
+    v = np.arange(width)
+    others = rng.permutation([s for s in range(n) if s != init])
+    a_state, b_state = others[:a_len].tolist(), others[a_len:].tolist()
+    edges = []
+    for i, s in enumerate(a_state):
+        for step in (0, 1):
+            edges.append((s, a_state[(i + step) % a_len], (v & 1) == step))
+    for j, s in enumerate(b_state):
+        for step in (0, 1):
+            edges.append((s, b_state[(j + step) % b_len], ((v >> 1) & 1) == step))
+    for step in (0, 1):  # the initial state starts both counters
+        edges.append((init, a_state[step], (v & 1) == step))
+        edges.append((init, b_state[step], ((v >> 1) & 1) == step))
+    acc = np.zeros(n, dtype=bool)
+    acc[[a_state[3], b_state[5], n - 1]] = True  # n - 1: a state in the last 64-bit word
+    return n, edges, acc
+
+
+def _subset_simulation(edges, init, acc, word):
+    """Whether the automaton accepts ``word`` (valuations), by simulating its set of states."""
+    current = {init}
+    for v in word:
+        current = {d for s, d, mask in edges if s in current and mask[v]}
+    return any(acc[s] for s in current)
+
+
+@pytest.mark.parametrize("init", [77, 0, 129])
+def test_both_subset_constructions_build_the_nfa_language_over_several_words(init):
+    """130 states: sets span three 64-bit words in the numpy construction, the initial state
+    may sit in any word, and an accepting state in the last. The Python and numpy constructions
+    give the same minimal DFA, and it accepts exactly the words the automaton accepts."""
+    from ltl_datagen import automaton
+
+    rng = np.random.default_rng(init)
+    n, edges, acc = _two_counter_nfa(rng, init)
+    first = np.arange(4)
+    built = []
+    for build in (automaton._subsets_python, automaton._subsets_numpy):
+        rows, accepting = build(n, edges, first, init, acc, "test")
+        built.append(minimize(rows, accepting))
+    (ta, aa), (tb, ab) = built
+    assert np.array_equal(ta, tb) and np.array_equal(aa, ab)
+    assert ta.shape[0] > 100
+    for length in (1, 2, 3, 4, 6, 9, 70):
+        for word in rng.integers(0, 4, (30, length)).tolist():
+            state = 0
+            for x in word:
+                state = int(ta[state, x])
+            assert bool(aa[state]) == _subset_simulation(edges, init, acc, word), word
+
+
+def test_both_subset_constructions_stop_at_the_same_cap_with_the_formula_named(monkeypatch):
+    from ltl_datagen import automaton
+    from ltl_datagen.errors import AutomatonTooLarge
+
+    n, edges, acc = _two_counter_nfa(np.random.default_rng(5), 3)
+    first = np.arange(4)
+    monkeypatch.setattr(automaton, "MAX_DFA_SUBSETS", 6)
+    for build in (automaton._subsets_python, automaton._subsets_numpy):
+        with pytest.raises(AutomatonTooLarge) as err:
+            build(n, edges, first, 3, acc, "G (a U b)")
+        assert (err.value.formula, err.value.size, err.value.cap) == ("G (a U b)", 7, 6)
+    monkeypatch.setattr(automaton, "MAX_DFA_SUBSETS", 1 << 16)
+    for build in (automaton._subsets_python, automaton._subsets_numpy):
+        rows, _ = build(n, edges, first, 3, acc, "G (a U b)")  # under the cap: no error
+        assert len(rows) == 1 + 65 * 64
