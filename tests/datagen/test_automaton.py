@@ -433,3 +433,63 @@ def test_both_subset_constructions_stop_at_the_same_cap_with_the_formula_named(m
     for build in (automaton._subsets_python, automaton._subsets_numpy):
         rows, _ = build(n, edges, first, 3, acc, "G (a U b)")  # under the cap: no error
         assert len(rows) == 1 + 65 * 64
+
+
+def _same_partition(a, b):
+    """Whether two class arrays group the same elements together (numbering aside)."""
+    return len(set(zip(a.tolist(), b.tolist()))) == len(set(a.tolist())) == len(set(b.tolist()))
+
+
+def test_unique_rows_hashes_without_falling_back_to_sorting_rows(monkeypatch):
+    """The hash path answers alone when no two distinct rows collide (the point of hashing: the
+    byte-string sort took most of a Craft subset construction). A hash that loses a column, or a
+    check that compares the wrong rows, would fall back to the sort on every call."""
+    from ltl_datagen import automaton
+
+    real_unique = np.unique
+
+    def no_byte_sort(a, *args, **kwargs):
+        assert np.asarray(a).dtype.kind != "V", "fell back to sorting whole rows"
+        return real_unique(a, *args, **kwargs)
+
+    monkeypatch.setattr(np, "unique", no_byte_sort)
+    rng = np.random.default_rng(8)
+    for cols in (2, 3, 7, 64):
+        rows = rng.integers(0, 3, (400, cols)).astype(np.uint64)
+        rows[200:] = rows[:200]  # every row twice
+        first, inv = automaton._unique_rows(rows)
+        assert np.array_equal(rows[first[inv]], rows)
+        assert len(first) == len(real_unique(rows, axis=0))
+    # two columns: rows equal in the first column only are distinct (not one column's unique)
+    rows = np.array([[1, 0], [1, 1], [1, 0], [0, 1]], dtype=np.uint64)
+    first, inv = automaton._unique_rows(rows)
+    assert len(first) == 3 and inv[0] == inv[2] and len({inv[0], inv[1], inv[3]}) == 3
+
+
+def test_refine_hashes_own_class_and_every_letter_without_falling_back(monkeypatch):
+    """Moore rounds on tables whose states differ in exactly one letter each, or only in their
+    own class: the result is the exact partition (checked by grouping the signatures directly)
+    and the hash alone got it, without the row-grouping fallback."""
+    from ltl_datagen import automaton
+
+    def no_fallback(*args, **kwargs):
+        raise AssertionError("Moore round fell back to grouping whole signature rows")
+
+    rng = np.random.default_rng(9)
+    letters = 6
+    tables = []
+    base = rng.integers(0, 40, (40, letters))
+    for k in range(letters):  # state 40 + k differs from state k in letter k only
+        row = base[k].copy()
+        row[k] = (row[k] + 1) % 40
+        base = np.vstack([base, row])
+    tables.append((base, rng.integers(0, 2, len(base))))
+    twins = rng.integers(0, 30, (30, letters))
+    tables.append((np.vstack([twins, twins]), np.r_[np.zeros(30, int), np.ones(30, int)]))
+    tables.append((rng.integers(0, 300, (300, 40)), rng.integers(0, 4, 300)))
+    monkeypatch.setattr(automaton, "_unique_rows", no_fallback)
+    for t, cls in tables:
+        new = automaton._refine(cls.astype(np.int64), t)
+        signatures = [(int(c), *cls[row].tolist()) for c, row in zip(cls, t)]
+        want = np.unique(np.array(signatures), axis=0, return_inverse=True)[1].reshape(-1)
+        assert _same_partition(new, want)
