@@ -54,8 +54,10 @@ TARGET_SCORE = 0.9
 DATAGEN, ENVS, AGENT = "packages/ltl-datagen/src", "packages/ltl-envs/src", "packages/ltl-agent/src"
 
 #: mutmut exit codes (mutmut/stats.py) counted as a kill: a failing test, an internal pytest
-#: error, or a timeout (the mutant made the tests hang, which a reviewer would notice too).
-KILLED = {1, 3, 24, -24, 36, 152, 255}
+#: error, a timeout (the mutant made the tests hang, which a reviewer would notice too), or a
+#: crash of the test process (-11, SIGSEGV: e.g. a mutant that hands numpy an out-of-range index
+#: through a C extension).
+KILLED = {1, 3, 24, -24, 36, 152, 255, -11}
 
 
 @dataclass(frozen=True)
