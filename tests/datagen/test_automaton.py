@@ -428,7 +428,8 @@ def test_both_subset_constructions_stop_at_the_same_cap_with_the_formula_named(m
     for build in (automaton._subsets_python, automaton._subsets_numpy):
         with pytest.raises(AutomatonTooLarge) as err:
             build(n, edges, first, 3, acc, "G (a U b)")
-        assert (err.value.formula, err.value.size, err.value.cap) == ("G (a U b)", 7, 6)
+        assert (err.value.formula, err.value.what, err.value.size, err.value.cap) == (
+            "G (a U b)", "subset-construction states", 7, 6)
     monkeypatch.setattr(automaton, "MAX_DFA_SUBSETS", 1 << 16)
     for build in (automaton._subsets_python, automaton._subsets_numpy):
         rows, _ = build(n, edges, first, 3, acc, "G (a U b)")  # under the cap: no error
@@ -493,3 +494,58 @@ def test_refine_hashes_own_class_and_every_letter_without_falling_back(monkeypat
         signatures = [(int(c), *cls[row].tolist()) for c, row in zip(cls, t)]
         want = np.unique(np.array(signatures), axis=0, return_inverse=True)[1].reshape(-1)
         assert _same_partition(new, want)
+
+
+def test_buchi_and_edge_table_caps_hold_at_their_boundaries(monkeypatch):
+    """A Büchi automaton of exactly MAX_NBA_STATES states compiles, one more is refused; the
+    edge-condition cap is refused with the size that passed it; both name the formula."""
+    import spot
+
+    from ltl_datagen import automaton
+    from ltl_datagen.errors import AutomatonTooLarge
+
+    text = "G (a -> X b) & F c"
+    f = spot.formula(text)
+    n = spot.translate(spot.from_ltlf(f, "alive"), "buchi", "sbacc", "low").num_states()
+    props = ("a", "b", "c")
+    monkeypatch.setattr(automaton, "MAX_NBA_STATES", n)
+    automaton._spot_to_dfa(f, props)
+    monkeypatch.setattr(automaton, "MAX_NBA_STATES", n - 1)
+    with pytest.raises(AutomatonTooLarge) as err:
+        automaton._spot_to_dfa(f, props)
+    assert (err.value.formula, err.value.what, err.value.size, err.value.cap) == (
+        str(f), "Büchi automaton states", n, n - 1)
+    monkeypatch.setattr(automaton, "MAX_NBA_STATES", 1 << 12)
+    monkeypatch.setattr(automaton, "MAX_MASK_BYTES", 0)
+    with pytest.raises(AutomatonTooLarge) as err:
+        automaton._spot_to_dfa(f, props)
+    first = err.value.size
+    assert (err.value.formula, err.value.what, err.value.cap) == (
+        str(f), "bytes of edge-condition tables", 0)
+    assert first > 0 and first % (2 << len(props)) == 0  # whole tables of 2 * 2**m valuations
+    monkeypatch.setattr(automaton, "MAX_MASK_BYTES", first)  # exactly at the cap: passes it
+    try:
+        automaton._spot_to_dfa(f, props)
+    except AutomatonTooLarge as later:
+        assert later.size > first
+
+
+def test_a_proposition_named_alive_is_not_confused_with_the_end_marker():
+    """from_ltlf marks the end of the word with a fresh proposition; a formula may itself use
+    one called ``alive`` (or ``_alive``): its DFA is the renamed formula's."""
+    from ltl_datagen import automaton
+
+    plain = compile_formula("a U (b & X c)", ("a", "b", "c"))
+    for name in ("alive", "_alive"):
+        other = compile_formula(f"{name} U (b & X c)", (name, "b", "c"))
+        assert np.array_equal(plain.table, other.table)
+        assert np.array_equal(plain.accepting, other.accepting)
+    both = compile_formula("alive U _alive", ("alive", "_alive"))
+    assert np.array_equal(both.table, compile_formula("a U b", ("a", "b")).table)
+    import spot
+
+    from ltl_datagen.errors import LtlDatagenError
+
+    with pytest.raises(LtlDatagenError,
+                       match=r"^automaton proposition 'z' is not among \('a',\)$"):
+        automaton._spot_to_dfa(spot.formula("a & z"), ("a",))
