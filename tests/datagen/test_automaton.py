@@ -549,3 +549,15 @@ def test_a_proposition_named_alive_is_not_confused_with_the_end_marker():
     with pytest.raises(LtlDatagenError,
                        match=r"^automaton proposition 'z' is not among \('a',\)$"):
         automaton._spot_to_dfa(spot.formula("a & z"), ("a",))
+
+
+def test_unique_rows_checks_every_block_of_wide_rows(monkeypatch):
+    """The exact check walks the rows in blocks of 16 MB; rows of 2**20 uint64 columns are two
+    to a block, so a collision after the first blocks must still be found (every hash equal)."""
+    from ltl_datagen import automaton
+
+    rows = np.zeros((7, 1 << 20), dtype=np.uint64)
+    rows[5:, 0] = 1  # rows 0-4 equal, rows 5-6 another class
+    monkeypatch.setattr(automaton, "_HASH_MULT", np.zeros_like(automaton._HASH_MULT))
+    first, inv = automaton._unique_rows(rows)
+    assert len(first) == 2 and inv.tolist() == [inv[0]] * 5 + [inv[5]] * 2 and inv[0] != inv[5]
