@@ -523,6 +523,10 @@ def test_buchi_and_edge_table_caps_hold_at_their_boundaries(monkeypatch):
     assert (err.value.formula, err.value.what, err.value.cap) == (
         str(f), "bytes of edge-condition tables", 0)
     assert first > 0 and first % (2 << len(props)) == 0  # whole tables of 2 * 2**m valuations
+    monkeypatch.setattr(automaton, "MAX_MASK_BYTES", first - 1)  # one byte under: refused
+    with pytest.raises(AutomatonTooLarge) as err:
+        automaton._spot_to_dfa(f, props)
+    assert err.value.size == first
     monkeypatch.setattr(automaton, "MAX_MASK_BYTES", first)  # exactly at the cap: passes it
     try:
         automaton._spot_to_dfa(f, props)
@@ -561,3 +565,51 @@ def test_unique_rows_checks_every_block_of_wide_rows(monkeypatch):
     monkeypatch.setattr(automaton, "_HASH_MULT", np.zeros_like(automaton._HASH_MULT))
     first, inv = automaton._unique_rows(rows)
     assert len(first) == 2 and inv.tolist() == [inv[0]] * 5 + [inv[5]] * 2 and inv[0] != inv[5]
+
+
+def test_the_subset_cap_names_the_formula_being_compiled(monkeypatch):
+    import spot
+
+    from ltl_datagen import automaton
+    from ltl_datagen.errors import AutomatonTooLarge
+
+    f = spot.formula("F (a & X (b & X c))")
+    monkeypatch.setattr(automaton, "MAX_DFA_SUBSETS", 2)
+    for limit in (0, 10**9):  # numpy and Python constructions
+        monkeypatch.setattr(automaton, "PYTHON_LIMIT", limit)
+        with pytest.raises(AutomatonTooLarge) as err:
+            automaton._spot_to_dfa(f, ("a", "b", "c"))
+        assert (err.value.formula, err.value.what) == (str(f), "subset-construction states")
+
+
+@pytest.mark.parametrize("build", ["_subsets_python", "_subsets_numpy"])
+def test_the_empty_set_is_its_own_state_when_the_initial_state_is_not_zero(build):
+    """NFA 2 -1-> 0 -1-> 1 (accepting), nothing else: a 0 leads to the empty set, which must be
+    a rejecting sink of its own, not confused with the initial set."""
+    from ltl_datagen import automaton
+
+    on_one = np.array([False, True])
+    edges = [(2, 0, on_one), (0, 1, on_one)]
+    acc = np.array([False, True, False])
+    rows, accepting = getattr(automaton, build)(3, edges, np.arange(2), 2, acc, "t")
+    table, final = minimize(rows, accepting)
+    for word in ([1, 1], [0, 1, 1], [1, 0, 1, 1], [0], [1], [1, 1, 1]):
+        state = 0
+        for v in word:
+            state = int(table[state, v])
+        assert bool(final[state]) == _subset_simulation(edges, 2, acc, word), word
+
+
+def test_refine_checks_the_first_letter_of_every_signature(monkeypatch):
+    """With a hash blind to letter 0, states that differ only there collide; the exact check
+    must still split them (it has to read letter 0 too)."""
+    from ltl_datagen import automaton
+
+    mult = np.ones_like(automaton._HASH_MULT)
+    mult[1] = 0  # the multiplier of letter 0
+    monkeypatch.setattr(automaton, "_HASH_MULT", mult)
+    # states 0 and 1: class 0, successors' classes (1, 0) and (0, 0); states 2 and 3: class 1
+    t = np.array([[2, 0], [0, 0], [2, 2], [3, 3]])
+    cls = np.array([0, 0, 1, 1])
+    new = automaton._refine(cls, t)
+    assert new[0] != new[1] and new[2] == new[3] and len(np.unique(new)) == 3
