@@ -129,9 +129,9 @@ TARGETS: dict[str, Target] = {
         "tests/agent/test_agent_training.py::test_a_run_trains_in_one_process_at_a_time")),
 }
 
-#: Not in the default run: automaton (989 mutants; a partial run went at about 2.5 hours on one
-#: worker, not yet measured whole). Run it by name, with ``--children 2`` on a quiet machine.
-DEFAULT_SKIP = ("datagen.automaton",)
+#: Modules left out of the default run (run them by name). None: the slowest, the automaton
+#: (989 mutants), takes about an hour on one worker.
+DEFAULT_SKIP: tuple[str, ...] = ()
 
 
 def load_equivalents() -> dict[str, dict[str, str]]:
@@ -320,7 +320,8 @@ def _positive(text: str) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("modules", nargs="*", help=f"default: all but {', '.join(DEFAULT_SKIP)}")
+    skipped = f" but {', '.join(DEFAULT_SKIP)}" if DEFAULT_SKIP else ""
+    p.add_argument("modules", nargs="*", help=f"default: every module{skipped}")
     p.add_argument("--all", action="store_true", help="every module, those being edited too")
     p.add_argument("--list", action="store_true", help="print the modules and their tests")
     p.add_argument("--diff", action="store_true", help="print each survivor's diff")
