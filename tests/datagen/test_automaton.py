@@ -613,3 +613,28 @@ def test_refine_checks_the_first_letter_of_every_signature(monkeypatch):
     cls = np.array([0, 0, 1, 1])
     new = automaton._refine(cls, t)
     assert new[0] != new[1] and new[2] == new[3] and len(np.unique(new)) == 3
+
+
+def test_the_edge_table_cap_admits_exactly_its_size(monkeypatch):
+    """The cap is inclusive: after every edge condition the cap is set to exactly the size the
+    check is about to compute, and the compilation must go through."""
+    import spot
+
+    from ltl_datagen import automaton
+
+    real, depth, checks = automaton._eval_bdd, [0], []
+
+    def at_the_cap(cond, var_to_bit, bits, memo):
+        depth[0] += 1
+        try:
+            return real(cond, var_to_bit, bits, memo)
+        finally:
+            depth[0] -= 1
+            if depth[0] == 0:  # an edge's condition is done: the cap check comes next
+                automaton.MAX_MASK_BYTES = len(memo) * bits.shape[1]
+                checks.append(automaton.MAX_MASK_BYTES)
+
+    monkeypatch.setattr(automaton, "MAX_MASK_BYTES", automaton.MAX_MASK_BYTES)
+    monkeypatch.setattr(automaton, "_eval_bdd", at_the_cap)
+    automaton._spot_to_dfa(spot.formula("G (a -> X b) & F c"), ("a", "b", "c"))
+    assert len(checks) > 3
