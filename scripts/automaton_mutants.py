@@ -20,14 +20,14 @@ that this workload did not tell it apart. ``DIFF`` (or a crash) means a test is 
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import subprocess
 import sys
-from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
-WORKSPACE = ROOT / "build" / "mutation" / "datagen.automaton"
+from mutation import TARGETS, WORK, meta_file, results  # scripts/mutation.py, beside this file
+
+TARGET = TARGETS["datagen.automaton"]
+WORKSPACE = WORK / "datagen.automaton"
 
 #: The workload, run in a child process whose ``sys.path`` starts with the mutated sources.
 CHILD = r"""
@@ -77,11 +77,10 @@ def fingerprint(mutant: str | None, formulas: int) -> str:
 
 
 def surviving() -> list[str]:
-    meta = WORKSPACE / "mutants" / "src" / "ltl_datagen" / "automaton.py.meta"
+    meta = meta_file(WORKSPACE, TARGET)
     if not meta.exists():
         raise SystemExit(f"{meta} not found: run scripts/mutation.py datagen.automaton first")
-    codes = json.loads(meta.read_text())["exit_code_by_key"]
-    return sorted(k for k, v in codes.items() if v == 0)
+    return sorted(k for k, v in results(WORKSPACE, TARGET).items() if v == 0)
 
 
 def main(argv: list[str] | None = None) -> int:

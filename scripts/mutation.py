@@ -149,15 +149,29 @@ def _toml_list(items: list[str] | tuple[str, ...]) -> str:
     return "[" + ", ".join(json.dumps(i) for i in items) + "]"
 
 
+_IGNORE = shutil.ignore_patterns("__pycache__", "*.pyc")
+
+
+def _files(folder: Path, pattern: str = "*.py") -> list[Path]:
+    """The files under ``folder`` (relative to it, sorted), bytecode caches left out."""
+    return sorted(f.relative_to(folder) for f in folder.rglob(pattern)
+                  if f.is_file() and "__pycache__" not in f.parts)
+
+
+def meta_file(ws: Path, t: Target) -> Path:
+    """mutmut's record of the target's verdicts in a workspace."""
+    return ws / "mutants" / "src" / (t.module + ".meta")
+
+
 def fingerprint(t: Target) -> str:
     """SHA-256 over what a module's verdicts depend on: its package source, the tests, this
     script (which writes the mutmut configuration) and the pytest configuration."""
     h = hashlib.sha256()
-    top = t.module.split("/")[0]
-    files = sorted((ROOT / t.src / top).rglob("*.py")) + sorted((ROOT / "tests").rglob("*"))
+    package = ROOT / t.src / t.module.split("/")[0]
+    files = [package / f for f in _files(package)] + [ROOT / "tests" / f
+                                                       for f in _files(ROOT / "tests", "*")]
     for f in [*files, Path(__file__).resolve(), ROOT / "pyproject.toml"]:
-        if f.is_file() and "__pycache__" not in f.parts:
-            h.update(str(f.relative_to(ROOT)).encode() + b"\0" + f.read_bytes() + b"\0")
+        h.update(str(f.relative_to(ROOT)).encode() + b"\0" + f.read_bytes() + b"\0")
     return h.hexdigest()
 
 
@@ -165,27 +179,24 @@ def resumable(name: str, t: Target) -> bool:
     """Whether ``build/mutation/<name>`` holds an interrupted run of exactly this code."""
     ws = WORK / name
     stamp = ws / "fingerprint"
-    meta = ws / "mutants" / "src" / (t.module + ".meta")
-    return stamp.exists() and meta.exists() and stamp.read_text().strip() == fingerprint(t)
+    return (stamp.exists() and meta_file(ws, t).exists()
+            and stamp.read_text().strip() == fingerprint(t))
 
 
 def same_source(name: str, t: Target) -> bool:
     """Whether the workspace's copy of the module's package equals the package now."""
     top = t.module.split("/")[0]
     here, there = ROOT / t.src / top, WORK / name / "src" / top
-    mine = sorted(f.relative_to(here) for f in here.rglob("*.py") if "__pycache__" not in f.parts)
-    theirs = sorted(f.relative_to(there) for f in there.rglob("*.py")
-                    if "__pycache__" not in f.parts)
-    return mine == theirs and all((here / f).read_bytes() == (there / f).read_bytes()
-                                  for f in mine)
+    mine = _files(here)
+    return mine == _files(there) and all((here / f).read_bytes() == (there / f).read_bytes()
+                                         for f in mine)
 
 
-def refresh_tests(name: str, t: Target) -> Path:
-    """The current tests and configuration in an existing workspace, its verdicts kept."""
-    ws = WORK / name
-    shutil.rmtree(ws / "tests")
-    shutil.copytree(ROOT / "tests", ws / "tests",
-                    ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+def install_tests(ws: Path, t: Target) -> Path:
+    """The current tests, mutmut and pytest configuration and fingerprint in a workspace (an
+    existing one keeps its verdicts)."""
+    shutil.rmtree(ws / "tests", ignore_errors=True)
+    shutil.copytree(ROOT / "tests", ws / "tests", ignore=_IGNORE)
     _write_config(ws, t)
     (ws / "fingerprint").write_text(fingerprint(t) + "\n")
     return ws
@@ -196,13 +207,9 @@ def prepare(name: str, t: Target) -> Path:
     ws = WORK / name
     shutil.rmtree(ws, ignore_errors=True)
     ws.mkdir(parents=True)
-    ignore = shutil.ignore_patterns("__pycache__", "*.pyc")
     top = t.module.split("/")[0]
-    shutil.copytree(ROOT / t.src / top, ws / "src" / top, ignore=ignore)
-    shutil.copytree(ROOT / "tests", ws / "tests", ignore=ignore)
-    _write_config(ws, t)
-    (ws / "fingerprint").write_text(fingerprint(t) + "\n")
-    return ws
+    shutil.copytree(ROOT / t.src / top, ws / "src" / top, ignore=_IGNORE)
+    return install_tests(ws, t)
 
 
 def _write_config(ws: Path, t: Target) -> None:
@@ -228,8 +235,7 @@ def _write_config(ws: Path, t: Target) -> None:
 
 def results(ws: Path, t: Target) -> dict[str, int | None]:
     """Exit code per mutant of the target's functions, from mutmut's ``.meta`` file."""
-    meta = ws / "mutants" / "src" / (t.module + ".meta")
-    codes = json.loads(meta.read_text())["exit_code_by_key"]
+    codes = json.loads(meta_file(ws, t).read_text())["exit_code_by_key"]
     pats = t.patterns()
     return {k: v for k, v in codes.items() if any(fnmatch.fnmatchcase(k, p) for p in pats)}
 
@@ -249,13 +255,12 @@ def run_one(
 ) -> dict:
     start = time.perf_counter()
     todo: list[str] = t.patterns()
-    meta = WORK / name / "mutants" / "src" / (t.module + ".meta")
+    ws = WORK / name
     if resume and resumable(name, t):
-        ws = WORK / name
         todo = sorted(k for k, v in results(ws, t).items() if v is None)
         print(f"{name}: resuming, {len(todo)} mutant(s) without a verdict", flush=True)
-    elif retest and meta.exists() and same_source(name, t):
-        ws = refresh_tests(name, t)
+    elif retest and meta_file(ws, t).exists() and same_source(name, t):
+        install_tests(ws, t)
         todo = sorted(k for k, v in results(ws, t).items() if v not in KILLED)
         print(f"{name}: same source, current tests: {len(todo)} mutant(s) not killed, tested "
               "again (kills kept)", flush=True)
@@ -275,8 +280,7 @@ def run_one(
         with (ws / "mutmut-run.log").open("a", encoding="utf-8") as log:
             log.write(proc.stdout + proc.stderr)
     seconds = time.perf_counter() - start
-    meta = ws / "mutants" / "src" / (t.module + ".meta")
-    if not meta.exists():
+    if not meta_file(ws, t).exists():
         out = "" if proc is None else proc.stdout + proc.stderr
         tail = "\n".join(out.splitlines()[-15:])
         code = "none" if proc is None else proc.returncode
