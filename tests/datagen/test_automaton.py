@@ -537,7 +537,10 @@ def test_buchi_and_edge_table_caps_hold_at_their_boundaries(monkeypatch):
 def test_a_proposition_named_alive_is_not_confused_with_the_end_marker():
     """from_ltlf marks the end of the word with a fresh proposition; a formula may itself use
     one called ``alive`` (or ``_alive``): its DFA is the renamed formula's."""
+    import spot
+
     from ltl_datagen import automaton
+    from ltl_datagen.errors import LtlDatagenError
 
     plain = compile_formula("a U (b & X c)", ("a", "b", "c"))
     for name in ("alive", "_alive"):
@@ -546,10 +549,6 @@ def test_a_proposition_named_alive_is_not_confused_with_the_end_marker():
         assert np.array_equal(plain.accepting, other.accepting)
     both = compile_formula("alive U _alive", ("alive", "_alive"))
     assert np.array_equal(both.table, compile_formula("a U b", ("a", "b")).table)
-    import spot
-
-    from ltl_datagen.errors import LtlDatagenError
-
     with pytest.raises(LtlDatagenError,
                        match=r"^automaton proposition 'z' is not among \('a',\)$"):
         automaton._spot_to_dfa(spot.formula("a & z"), ("a",))
