@@ -61,7 +61,7 @@ class Run:
     mix: str = ""
     """A corpus whose train split joins training (A2CConfig.train_mix), or none."""
     rename: bool = False
-    """Symbol: propositions renamed per training episode (A2CConfig.rename)."""
+    """Propositions renamed per training episode (A2CConfig.rename; Craft: within its groups)."""
     commute: bool = False
     """Operands of & and | shown in a random order per training episode (A2CConfig.commute)."""
     clock: bool = False

@@ -277,10 +277,10 @@ def test_a_training_mix_adds_train_formulas_and_keeps_the_test_splits(symbol_cor
         with_extra_training(main, read_corpus(craft_corpus))
 
 
-def test_rename_trains_on_renamed_episodes_and_is_refused_for_craft(symbol_corpus, craft_corpus,
-                                                                     tmp_path, monkeypatch):
+def test_rename_trains_on_renamed_episodes_in_both_domains(symbol_corpus, craft_corpus,
+                                                             tmp_path, monkeypatch):
     """rename=True: the training env renames propositions per episode (a different stream of
-    episodes than without it), periodic evaluation does not; Craft refuses it in one line."""
+    episodes than without it), periodic evaluation does not; Craft renames too."""
     import ltl_agent.train as tr
     from ltl_agent.envs import make_env
 
@@ -300,9 +300,10 @@ def test_rename_trains_on_renamed_episodes_and_is_refused_for_craft(symbol_corpu
     assert made == [("train", False), ("train", True)]
     assert load_checkpoint(renamed).config.rename is True
     assert _rows(plain / "train.csv") != _rows(renamed / "train.csv")
-    with pytest.raises(ConfigError, match=r"rename is a Symbol augmentation.*craft corpus"):
-        train(craft_corpus, tmp_path / "craft", _config(rename=True), progress=False,
-              log=lambda m: None)
+    # Craft renames too (workshops and resources within their groups, the map with them)
+    train(craft_corpus, tmp_path / "craft", _config(rename=True, total_env_steps=64 * 15),
+          progress=False, log=lambda m: None)
+    assert made[-1] == ("train", True)
 
 
 def test_a_run_trains_in_one_process_at_a_time(symbol_corpus, tmp_path):

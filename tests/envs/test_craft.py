@@ -365,3 +365,94 @@ def test_the_env_keeps_its_closer_until_dfas_in_the_disk_cache(craft_corpus, tmp
     for i, table in tables.items():
         np.testing.assert_array_equal(again.bank.dfa(i).table, table)
     dc._compile.cache_clear()
+
+
+def test_renamed_episodes_are_the_plain_episodes_up_to_names(craft_corpus):
+    """rename_propositions: workshops are permuted among themselves, resources among themselves,
+    the bin never; the map, the grid, distances, inventory, lookahead and the shown formula are
+    the plain episode's renamed, and the same actions live the same episode (rewards, DFA states,
+    valuations of the original formula, the planner's optimum); seeded, the renamings replay."""
+    n = 32
+    env = CraftVectorEnv(craft_corpus, "train", n, seed=5, rename_propositions=True)
+    plain = CraftVectorEnv(craft_corpus, "train", n, seed=5)
+    obs, info = env.reset()
+    pobs, pinfo = plain.reset()
+    rng = np.random.default_rng(5)
+    kind_letter = {env.vocabulary[a]: i for i, a in enumerate(W.ALPHABET)}
+    seen, episodes, successes = set(), 0, 0
+    for _ in range(120):
+        perm = env.perm.copy()
+        assert (perm[:, W.BIN] == W.BIN).all()
+        assert (np.sort(perm[:, :W.BIN], axis=1) == np.arange(W.BIN)).all()
+        assert (np.sort(perm[:, W.FIXED:], axis=1) == np.arange(W.FIXED, W.N_OBJECTS)).all()
+        seen.update(map(tuple, perm))
+        letters = np.concatenate([perm, perm + W.N_OBJECTS], axis=1)
+        rows = np.arange(n)[:, None]
+        np.testing.assert_array_equal(env.objects[rows, perm], plain.objects)
+        np.testing.assert_array_equal(obs["grid"][rows, 1 + perm], pobs["grid"][:, 1:10])
+        np.testing.assert_array_equal(obs["grid"][:, [0, 10]], pobs["grid"][:, [0, 10]])
+        np.testing.assert_array_equal(obs["distances"][rows, perm], pobs["distances"])
+        res = perm[:, W.FIXED:] - W.FIXED
+        np.testing.assert_array_equal(
+            obs["inventory"][rows, np.concatenate([res, res + W.N_RESOURCES], axis=1)],
+            pobs["inventory"])
+        np.testing.assert_array_equal(
+            np.take_along_axis(obs["lookahead"], letters[:, None, :], 2), pobs["lookahead"])
+        for i in range(n):
+            for k, shown in zip(pobs["formula_kinds"][i], obs["formula_kinds"][i]):
+                a = kind_letter.get(int(k))
+                want = int(k) if a is None else env.vocabulary[W.ALPHABET[letters[i, a]]]
+                assert int(shown) == want
+        np.testing.assert_array_equal(env.shortest, plain.shortest)
+        np.testing.assert_array_equal(env.optimal_actions(), plain.optimal_actions())
+        plan_a = env.optimal_actions()[np.arange(n), np.minimum(env.t, env.horizon - 1)]
+        actions = np.where(rng.random(n) < 0.6, plan_a, rng.integers(0, 5, n)).astype(np.int64)
+        obs, r, term, _, info = env.step(actions)
+        pobs, pr, pterm, _, pinfo = plain.step(actions)
+        np.testing.assert_array_equal(r, pr)
+        np.testing.assert_array_equal(term, pterm)
+        for key in ("valuation", "dfa_state", "success", "formula_id", "shortest"):
+            np.testing.assert_array_equal(info[key], pinfo[key])
+        episodes += int(term.sum())
+        successes += int(info["success"].sum())
+    assert episodes > 200 and successes > 50 and len(seen) > 100  # 24 x 24 renamings
+    scene = env.scene(0)
+    assert scene.formula == str(env.shown_formula(env.formula(0), 0))
+    again = CraftVectorEnv(craft_corpus, "train", n, seed=5, rename_propositions=True)
+    again.reset()
+    first = CraftVectorEnv(craft_corpus, "train", n, seed=5, rename_propositions=True)
+    first.reset()
+    np.testing.assert_array_equal(again.perm, first.perm)
+
+
+def test_renamed_formula_holds_on_the_renamed_world_exactly_when_the_original_does(craft_corpus):
+    """An oracle owing nothing to the env's renaming: the shown (renamed) run formula, evaluated
+    by the textbook semantics on the trace renamed letter by letter, agrees with the episode's
+    success."""
+    n = 16
+    env = CraftVectorEnv(craft_corpus, "train", n, seed=9, rename_propositions=True)
+    env.reset()
+    rng = np.random.default_rng(9)
+    traces = [[] for _ in range(n)]
+    checked = successes = 0
+    while checked < 300:
+        shown = [env.shown_formula(env.run_formula(i), i) for i in range(n)]
+        letters = [dict(zip(W.ALPHABET, (W.ALPHABET[b] for b in env._letter_perm[i])))
+                   for i in range(n)]
+        plan_a = env.optimal_actions()[np.arange(n), np.minimum(env.t, env.horizon - 1)]
+        actions = np.where(rng.random(n) < 0.7, plan_a, rng.integers(0, 5, n)).astype(np.int64)
+        _, _, term, _, info = env.step(actions)
+        for i in range(n):
+            traces[i].append({letters[i][p] for p in _trace_sets([info["valuation"][i]])[0]})
+            if term[i]:
+                if not info["violation"][i]:
+                    assert bool(info["success"][i]) == holds(shown[i], traces[i])
+                    checked += 1
+                    successes += int(info["success"][i])
+                traces[i] = []
+    assert successes > 30
+
+
+def test_the_rename_flag_is_checked(craft_corpus):
+    with pytest.raises(ArgumentError, match="rename_propositions"):
+        CraftVectorEnv(craft_corpus, "train", 2, rename_propositions="yes")

@@ -106,9 +106,10 @@ class A2CConfig:
     when several runs share the cores: oversubscribed, they slow down several-fold."""
     selection: str = "uniform"
     rename: bool = False
-    """Symbol: show each training episode's formula with its propositions renamed by a random
-    permutation (the env renames the actions back for the DFA), so 10,000 formulas train like
-    up to 1.2 million with the same skeletons; evaluation never renames."""
+    """Show each training episode's formula with its propositions renamed by a random
+    permutation of the interchangeable ones (Symbol: all five; Craft: the workshops among
+    themselves and the resources among themselves, with the map renamed to match), so 10,000
+    formulas train like many more with the same skeletons; evaluation never renames."""
     commute: bool = False
     """Show each training episode's ``&``/``|`` nodes with their operands in a random order
     (``commute_operands`` of the envs, any domain): the tree network reads a binary node's

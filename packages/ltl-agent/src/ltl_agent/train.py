@@ -174,11 +174,6 @@ def _train(
             "held-out test split)")
     extra_env: dict[str, Any] = {}
     if config.rename:
-        if corpus_domain(corpus) != "symbol":
-            raise ConfigError(
-                f"rename is a Symbol augmentation (its propositions are interchangeable); "
-                f"{corpus_path} is a {corpus_domain(corpus)} corpus"
-            )
         extra_env["rename_propositions"] = True
     if config.commute:
         extra_env["commute_operands"] = True

@@ -7,12 +7,11 @@ proposition ``SYMBOL.propositions[i]`` (``a`` ... ``e``). Observation: the formu
 zeros at reset (as in the authors' code, original-code.md section 5.1). Horizon 15 by default (the
 corpus horizon). The trace the DFA reads is exactly the sequence of actions.
 
-``rename_propositions=True`` (a training augmentation) shows each episode's formula with its
-propositions renamed by a permutation drawn per episode, and renames each action back before the
-DFA reads it: the episode is the renamed formula's, whose language is the original's renamed (the
-same acceptance ratio, the same difficulty), so a corpus of N formulas trains like one of up to
-N * k! that share its skeletons. ``valuation`` (observation) is the action as emitted;
-``info["valuation"]`` and :meth:`formula` are the original formula's.
+``rename_propositions=True`` (a training augmentation, :mod:`ltl_envs.vector`): the five
+propositions are renamed by one permutation per episode and each action is renamed back before
+the DFA reads it, so a corpus of N formulas trains like one of up to N * k! that share its
+skeletons. ``valuation`` (observation) is the action as emitted; ``info["valuation"]`` and
+:meth:`formula` are the original formula's.
 """
 
 from __future__ import annotations
@@ -27,7 +26,6 @@ from ltl_datagen.domains import SYMBOL
 from ltl_datagen.formula import Formula, node_vocabulary
 
 from . import actions as check_actions
-from . import checks, rng
 from .single import FormulaEnv
 from .vector import FormulaVectorEnv
 
@@ -39,22 +37,15 @@ class SymbolVectorEnv(FormulaVectorEnv):
     env_name = "ltl_envs/Symbol-v0"
     action_help = f"one 0/1 per proposition {', '.join(SYMBOL.propositions)}"
 
-    def __init__(
-        self, corpus, split: str = "train", num_envs: int = 1, *,
-        rename_propositions: bool = False, **kwargs: Any,
-    ) -> None:
-        self.rename_propositions = checks.flag("rename_propositions", rename_propositions)
+    #: Symbol's propositions are interchangeable: renaming permutes all of them.
+    rename_groups = (tuple(range(SYMBOL.k)),)
+
+    def __init__(self, corpus, split: str = "train", num_envs: int = 1, **kwargs: Any) -> None:
         self._dfa_columns: list | None = None
         super().__init__(corpus, split, num_envs, **kwargs)
         k = SYMBOL.k
         self._powers = (1 << np.arange(k, dtype=np.int64))
         self._valuation = np.zeros((self.num_envs, k), dtype=np.int8)
-        # perm[i, j]: the name proposition j goes by in env i's episode (identity unless renaming)
-        self.perm = np.tile(np.arange(k, dtype=np.int64), (self.num_envs, 1))
-        vocab = max(self.vocabulary.values()) + 1
-        self._prop_kind = np.array([self.vocabulary[p] for p in SYMBOL.propositions], np.int64)
-        # per env: node kind -> kind shown (propositions through perm, the rest unchanged)
-        self._kind_map = np.tile(np.arange(vocab, dtype=np.int16), (self.num_envs, 1))
         # The corpus already holds each formula's DFA: load them all now (no Spot needed).
         self.bank.ensure_compiled(np.arange(self.bank.n))
 
@@ -90,27 +81,10 @@ class SymbolVectorEnv(FormulaVectorEnv):
 
     def _reset_world(self, idx: np.ndarray) -> None:
         self._valuation[idx] = 0
-        if self.rename_propositions:
-            u = rng.draws(self._seeds[idx], self._episode[idx], rng.STREAM_RENAME, SYMBOL.k)
-            perm = np.argsort(u, axis=1, kind="stable")  # a uniform permutation per row
-            self.perm[idx] = perm
-            self._kind_map[idx[:, None], self._prop_kind[None, :]] = self._prop_kind[perm]
 
     def _step_world(self, actions: np.ndarray) -> np.ndarray:
         self._valuation[...] = actions
-        bits = self._valuation.astype(np.int64)
-        if self.rename_propositions:
-            # proposition j holds when the name it goes by, perm[j], was emitted
-            bits = np.take_along_axis(bits, self.perm, axis=1)
-        return bits @ self._powers
-
-    def _observation(self) -> dict[str, np.ndarray]:
-        obs = super()._observation()
-        if self.rename_propositions:
-            obs["formula_kinds"] = np.take_along_axis(
-                self._kind_map, obs["formula_kinds"].astype(np.int64), axis=1
-            )
-        return obs
+        return self._original_valuations(self._valuation.astype(np.int64) @ self._powers)
 
     def _domain_obs(self) -> dict[str, np.ndarray]:
         return {"valuation": self._valuation.copy()}

@@ -39,6 +39,17 @@ the rewards and ``info`` are untouched (the formula is the same, only its pictur
 ``formula_children`` differs from the plain env's: the two child columns of a flipped node are
 swapped, which keeps every child after its parent (the order the network's plan relies on).
 
+**Renamed propositions** (``rename_propositions=True``, a training augmentation): each episode
+draws a permutation of the domain's interchangeable propositions (:attr:`rename_groups`: Symbol's
+five, Craft's four workshops among themselves and four resources among themselves), shows the
+formula with every proposition (and, in Craft, its ``closer_`` twin) renamed by it, and has the
+domain run the renamed episode: Symbol renames each action back before the DFA reads it, Craft
+also renames the map's objects. The episode is the renamed formula's, isomorphic to the original
+one (same language up to renaming, same difficulty, same optimal plans), so a corpus of N
+formulas trains like many more that share its skeletons. ``perm[i, j]`` is the name proposition
+``j`` goes by in env ``i``'s episode; ``info["valuation"]``, the DFA and :meth:`formula` stay the
+original formula's.
+
 **Clock** (``clock=True``, not in the paper): the observation gains ``clock``, a one-hot int8
 ``(horizon + 1,)`` of the steps taken so far (index 0 at reset, ``horizon`` in a final
 observation). Success is judged at the horizon, and many hard LTLf formulas are satisfied only by
@@ -61,7 +72,7 @@ from ltl_datagen.automaton import DFA
 from ltl_datagen.corpus import Corpus, read_corpus
 from ltl_datagen.domains import Domain
 from ltl_datagen.errors import CorpusError as DatagenCorpusError
-from ltl_datagen.formula import Formula
+from ltl_datagen.formula import Formula, ap
 
 from . import checks, rng
 from .errors import ArgumentError, CorpusDomainError, CorpusError, LtlEnvsError, SelectionError
@@ -114,6 +125,9 @@ class FormulaVectorEnv(VectorEnv):
     env_name: ClassVar[str]
     #: One environment's action in words, for :class:`~ltl_envs.errors.ActionError` messages.
     action_help: ClassVar[str]
+    #: Groups of proposition indices (``domain.propositions`` order) that ``rename_propositions``
+    #: permutes among themselves: propositions the domain treats alike. Empty: no renaming.
+    rename_groups: ClassVar[tuple[tuple[int, ...], ...]] = ()
 
     def __init__(
         self,
@@ -130,6 +144,7 @@ class FormulaVectorEnv(VectorEnv):
         autoreset: bool = True,
         formula_view: str = "static",
         commute_operands: bool = False,
+        rename_propositions: bool = False,
         clock: bool = False,
         max_episode_steps: int | None = None,  # passed by gymnasium.make_vec; the horizon rules
     ) -> None:
@@ -155,6 +170,9 @@ class FormulaVectorEnv(VectorEnv):
                 f"choose one of {self.metadata['render_modes'] or 'none'}"
             )
         self.commute_operands = checks.flag("commute_operands", commute_operands)
+        self.rename_propositions = checks.flag("rename_propositions", rename_propositions)
+        if self.rename_propositions and not self.rename_groups:
+            raise ArgumentError(f"{self.env_name} has no interchangeable propositions to rename")
         self.clock = checks.flag("clock", clock)
         self.corpus = load_corpus(corpus, self.domain, self.env_name)
         self.horizon = horizon if horizon is not None else self.corpus.horizon
@@ -214,6 +232,7 @@ class FormulaVectorEnv(VectorEnv):
         self._mask = np.zeros((n, self.max_nodes), dtype=np.int8)
         # commute_operands: per env and node, whether this episode shows its operands swapped
         self._flip = np.zeros((n, self.max_nodes), dtype=bool)
+        self._init_renaming(vocab_size)
 
     # ------------------------------------------------------------------ domain hooks
     def _make_vocabulary(self) -> dict[str, int]:
@@ -254,6 +273,46 @@ class FormulaVectorEnv(VectorEnv):
 
     def _reset_info(self, info: dict[str, Any]) -> None:
         """Add domain entries to reset's info."""
+
+    # ------------------------------------------------------------------ renaming
+    def _init_renaming(self, vocab_size: int) -> None:
+        """Identity renamings, and the alphabet's layout: the alphabet is layers of ``k`` letters
+        (Symbol: the propositions; Craft: the propositions, then their ``closer_`` twins), and a
+        letter is renamed with its proposition, ``index % k``."""
+        n, k = self.num_envs, self.domain.k
+        alphabet = self._alphabet()
+        if len(alphabet) % k:
+            raise AssertionError(f"{self.env_name}: alphabet of {len(alphabet)} letters is not "
+                                 f"layers of the {k} propositions")
+        self._layers = k * np.arange(len(alphabet) // k, dtype=np.int64)
+        self._letter_powers = 1 << np.arange(len(alphabet), dtype=np.int64)
+        self.perm = np.tile(np.arange(k, dtype=np.int64), (n, 1))
+        # per env, alphabet letter -> the letter it goes by (propositions through perm)
+        self._letter_perm = np.tile(np.arange(len(alphabet), dtype=np.int64), (n, 1))
+        self._letter_kind = np.array([self.vocabulary[a] for a in alphabet], np.int64)
+        # per env: node kind -> kind shown (letters through _letter_perm, the rest unchanged)
+        self._kind_map = np.tile(np.arange(vocab_size, dtype=np.int16), (n, 1))
+
+    def _draw_renamings(self, idx: np.ndarray) -> None:
+        """A uniform permutation within each of :attr:`rename_groups` per starting episode."""
+        k = self.domain.k
+        u = rng.draws(self._seeds[idx], self._episode[idx], rng.STREAM_RENAME, k)
+        perm = np.tile(np.arange(k, dtype=np.int64), (idx.size, 1))
+        for group in self.rename_groups:
+            g = np.asarray(group, dtype=np.int64)
+            perm[:, g] = g[np.argsort(u[:, g], axis=1, kind="stable")]
+        self.perm[idx] = perm
+        letters = (perm[:, None, :] + self._layers[None, :, None]).reshape(idx.size, -1)
+        self._letter_perm[idx] = letters
+        self._kind_map[idx[:, None], self._letter_kind[None, :]] = self._letter_kind[letters]
+
+    def _original_valuations(self, renamed: np.ndarray) -> np.ndarray:
+        """Bit sets over the alphabet as the renamed episodes produced them -> the original
+        formula's: letter ``a`` holds when the letter it goes by, ``_letter_perm[:, a]``, held."""
+        if not self.rename_propositions:
+            return renamed
+        bits = (renamed[:, None] >> self._letter_perm) & 1
+        return bits @ self._letter_powers
 
     # ------------------------------------------------------------------ curriculum
     def set_max_elements(self, k: int | None) -> None:
@@ -366,6 +425,8 @@ class FormulaVectorEnv(VectorEnv):
         self._kinds[idx] = kinds
         self._children[idx] = children
         self._mask[idx] = mask
+        if self.rename_propositions:
+            self._draw_renamings(idx)
         self._reset_world(idx)
 
     def _commuted(self, kinds: np.ndarray, children: np.ndarray, flip: np.ndarray) -> np.ndarray:
@@ -400,8 +461,11 @@ class FormulaVectorEnv(VectorEnv):
         return out
 
     def _observation(self) -> dict[str, np.ndarray]:
+        kinds = self._kinds.copy()
+        if self.rename_propositions:
+            kinds = np.take_along_axis(self._kind_map, kinds.astype(np.int64), axis=1)
         obs = {
-            "formula_kinds": self._kinds.copy(),
+            "formula_kinds": kinds,
             "formula_children": self._children.copy(),
             "formula_mask": self._mask.copy(),
         }
@@ -416,6 +480,16 @@ class FormulaVectorEnv(VectorEnv):
     def formula(self, env_index: int = 0) -> Formula:
         """The raw corpus formula environment ``env_index`` is running."""
         return self.bank.formulas[int(self.f[env_index])]
+
+    def shown_formula(self, formula: Formula, env_index: int = 0) -> Formula:
+        """``formula`` (over the alphabet) as environment ``env_index``'s episode names its
+        propositions: renamed by the episode's permutation under ``rename_propositions``, else
+        ``formula`` itself."""
+        if not self.rename_propositions:
+            return formula
+        alphabet = self._alphabet()
+        names = {a: ap(alphabet[b]) for a, b in zip(alphabet, self._letter_perm[env_index])}
+        return formula.replace_ap(names)
 
     def run_formula(self, env_index: int = 0) -> Formula:
         """The formula the observation shows and the DFA of environment ``env_index`` runs: the

@@ -22,6 +22,16 @@ Observation (besides the formula arrays of :mod:`ltl_envs.vector`):
   per action and object); without it an agent must infer from the grid which move makes
   ``closer_p`` true before it can learn any formula (README, "Craft results").
 
+``rename_propositions=True`` (a training augmentation, :mod:`ltl_envs.vector`) renames the four
+workshops (``tree, toolshed, workbench, factory``) among themselves and the four resources among
+themselves, the ``bin`` never (its ``use`` differs); a proposition's ``closer_`` twin goes with
+it. The episode's map is renamed with the formula (the object named ``perm[j]`` stands where
+object ``j`` stood), so the renamed formula on the renamed map is the original episode up to
+names: the same moves solve it, ``shortest`` and :meth:`optimal_actions` hold unchanged. Maps
+place every object uniformly, so a renamed map is as likely as any other. The world, the grid,
+:meth:`current_map` and :meth:`scene` (renders) are the renamed episode's;
+``info["valuation"]`` and :meth:`formula` the original formula's.
+
 Maps come from a per-formula pool of solvable maps (:mod:`ltl_envs.craft.maps`); ``info`` adds
 ``shortest`` (int64, the optimal plan's first step of lasting acceptance on this episode's map, -1
 if the formula is unsolvable there; mask ``_shortest`` = episode ended; also in reset's info).
@@ -79,6 +89,9 @@ class CraftVectorEnv(FormulaVectorEnv):
 
     domain = CRAFT
     env_name = "ltl_envs/Craft-v0"
+    #: The workshops, and the resources, behave alike (the bin does not): renaming permutes each
+    #: group within itself.
+    rename_groups = (tuple(range(W.BIN)), tuple(range(W.FIXED, W.N_OBJECTS)))
     action_help = "one of 0 up, 1 down, 2 left, 3 right, 4 use"
     metadata: ClassVar[dict[str, Any]] = {
         **FormulaVectorEnv.metadata, "render_modes": ["rgb_array"], "render_fps": 4,
@@ -185,7 +198,13 @@ class CraftVectorEnv(FormulaVectorEnv):
         u = rng.draws(self._seeds[idx], self._episode[idx], rng.STREAM_MAP, 1)[:, 0]
         k = self._pool_start[f] + rng.below(u, self._pool_len[f])
         j = self._pool_map[k]
-        self.objects[idx] = self.maps.objects[j]
+        if self.rename_propositions:
+            # the object named perm[o] stands where object o stands on the drawn map
+            renamed = np.empty((idx.size, W.N_OBJECTS), dtype=np.int64)
+            np.put_along_axis(renamed, self.perm[idx], self.maps.objects[j], axis=1)
+            self.objects[idx] = renamed
+        else:
+            self.objects[idx] = self.maps.objects[j]
         self.pos[idx] = self.maps.robot[j]
         self.dir[idx] = self.maps.direction[j]
         self.status[idx] = 0
@@ -201,7 +220,7 @@ class CraftVectorEnv(FormulaVectorEnv):
         after = W.features(new)
         val = W.transition_valuations(self._features, after)
         self._features = after
-        return val
+        return self._original_valuations(val)
 
     def _domain_obs(self) -> dict[str, np.ndarray]:
         n = self.num_envs
@@ -262,8 +281,8 @@ class CraftVectorEnv(FormulaVectorEnv):
         return Scene(
             objects=self.objects[i].copy(), status=self.status[i].copy(), pos=int(self.pos[i]),
             dir=int(self.dir[i]), t=int(self.t[i]), horizon=self.horizon, q=int(self.q[i]),
-            shortest=int(self.shortest[i]), formula=str(self.formula(i)),
-            run_formula=str(self.run_formula(i)),
+            shortest=int(self.shortest[i]), formula=str(self.shown_formula(self.formula(i), i)),
+            run_formula=str(self.shown_formula(self.run_formula(i), i)),
         )
 
 
