@@ -132,10 +132,11 @@ SYMBOL_RUNS = [
 CRAFT_STEPS = 20_000_000
 CRAFT_RUNS = [
     Run("ours-s1", "craft", "ours", 1, CRAFT_STEPS),
-    # Symbol's generic augmentations on Craft (commuted operands, the step number; renaming is
-    # Symbol-only), screened against ours-s1 at equal env steps on the periodic test-1-10: on
-    # Symbol, on top of renaming, the two took test-1-10 from 0.83 to 0.93
-    Run("ours-commute-clock-s1", "craft", "ours", 1, CRAFT_STEPS, commute=True, clock=True),
+    # Symbol's whole recipe on Craft (renamed propositions within Craft's groups, commuted
+    # operands, the step number), screened against ours-s1 at equal env steps on the periodic
+    # test-1-10: on Symbol it took test-1-10 from 0.73 to 0.93 (ours-s1/s2 to the clock recipe)
+    Run("ours-rename-commute-clock-s1", "craft", "ours", 1, CRAFT_STEPS, rename=True,
+        commute=True, clock=True),
     Run("no-structure-s1", "craft", "no-structure", 1, CRAFT_STEPS),
     Run("ours-s2", "craft", "ours", 2, CRAFT_STEPS),
     Run("no-language-s1", "craft", "no-language", 1, CRAFT_STEPS),
