@@ -151,3 +151,48 @@ def test_augmentations_and_changed_learning_settings_get_their_own_rows(base_run
         set(), {"renamed", "commuted"}, {"clock"}, {"hidden=128"},
         {"renamed", "entropy_coef=0.01"}]
     assert "| 1,2 |" in result.output  # the two plain seeds share a row
+
+
+def _craft_like(base, tmp_path, name, seed, per_seed):
+    """A copy of the real run whose eval.json holds several evaluation seeds with optimality
+    gaps: ``per_seed`` maps eval seed -> (successes of 100, mean steps, gap)."""
+    run = _variant(base, tmp_path, name, "ours", seed, {"test-in": 0.0, "test-1-10": 0.0})
+    ev = json.loads((run / "eval.json").read_text())
+    rows = []
+    for r in ev["results"]:
+        for s, (k, steps, gap) in per_seed.items():
+            rows.append(r | {"seed": s, "formulas": 100, "successes": k, "success": k / 100,
+                             "ci_low": 0.0, "ci_high": 1.0, "mean_steps": steps,
+                             "optimality_gap": gap})
+    ev["results"] = rows
+    (run / "eval.json").write_text(json.dumps(ev))
+    return run
+
+
+def test_several_evaluation_seeds_pool_and_the_gap_table_weights_by_successes(base_run,
+                                                                             tmp_path):
+    from ltl_agent.evaluate import wilson_interval
+
+    a = _craft_like(base_run, tmp_path, "c1", 1, {0: (60, 5.0, 1.0), 1: (20, 7.0, 3.0)})
+    b = _craft_like(base_run, tmp_path, "c2", 2, {0: (50, 4.0, 0.5), 1: (50, 4.0, 0.5)})
+    out = CliRunner().invoke(main, ["table", str(a), "--split", "test-in"])
+    assert out.exit_code == 0, out.output
+    cells = [c.strip() for c in out.output.splitlines()[2].strip("|").split("|")]
+    lo, hi = wilson_interval(80, 200)  # 80 successes over both seeds' 200 episodes
+    assert cells[4] == f"0.400 [{lo:.2f}, {hi:.2f}]"
+    assert "once per evaluation seed (2" in out.output
+    out = CliRunner().invoke(main, ["table", str(a), str(b), "--split", "test-in", "--gap"])
+    assert out.exit_code == 0, out.output
+    cells = [c.strip() for c in out.output.splitlines()[2].strip("|").split("|")]
+    # run a: steps (60*5 + 20*7)/80 = 5.5, gap (60*1 + 20*3)/80 = 1.5, shortest 4.0;
+    # run b: steps 4.0, gap 0.5, shortest 3.5; the row: their means and the range of gaps
+    assert cells[2] == "1,2" and cells[4] == "+1.00 (4.75 vs 3.75, +0.50 to +1.50)"
+    out = CliRunner().invoke(main, ["table", str(a), "--split", "test-in", "--gap"])
+    assert out.output.splitlines()[2].endswith("| +1.50 (5.50 vs 4.00) |")
+
+
+def test_the_gap_table_of_runs_without_a_planner_is_a_one_line_error(base_run, tmp_path):
+    run = _variant(base_run, tmp_path, "s1", "ours", 1, {"test-in": 0.5, "test-1-10": 0.25})
+    out = CliRunner().invoke(main, ["table", str(run), "--gap"])
+    assert out.exit_code != 0 and "no run's evaluation has an optimality gap" in out.output
+    assert "Traceback" not in out.output

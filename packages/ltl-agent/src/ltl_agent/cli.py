@@ -322,13 +322,16 @@ def plot(runs, out, splits, title, by_model) -> None:
 @click.option("--split", "splits", multiple=True, help="Columns (default: every test split).")
 @click.option("--results", "results_file", default="eval.json", show_default=True,
               help="The evaluation file in each run folder to tabulate (see eval --json-out).")
-def table(runs, splits, results_file) -> None:
+@click.option("--gap", is_flag=True,
+              help="Craft: the optimality-gap table (steps of successful episodes beyond the "
+                   "exact planner's shortest) instead of success.")
+def table(runs, splits, results_file, gap) -> None:
     """Results table (markdown) of RUNS: one row per model and corpus, mean and min-max over
     seeds (one seed: its 95% Wilson interval), read from each run's eval.json."""
     from .table import markdown_table, read_run
 
     results = [_run(read_run, Path(r), results_file) for r in runs]
-    click.echo(_run(markdown_table, results, list(splits) or None), nl=False)
+    click.echo(_run(markdown_table, results, list(splits) or None, gap), nl=False)
 
 
 @main.command("config")

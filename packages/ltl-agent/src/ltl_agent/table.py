@@ -3,9 +3,15 @@
 Each run directory holds ``config.json`` (model, seed), ``eval.json`` (written by ``ltl-agent
 eval``: every formula of every test split), ``eval.csv`` and ``train.csv`` (the periodic
 evaluation and the training log). Runs of one model on one corpus are one row: per split the mean
-success over training seeds with its min-max, or, for a single seed, its 95% Wilson interval. The
-sample-efficiency column reads the periodic evaluation: the env steps and wall time at which the
-run's success on a chosen split (test-1-10) first reached a threshold, or its best if it never did.
+success over training seeds with its min-max, or, for a single seed, its 95% Wilson interval. A
+run evaluated with several evaluation seeds (Craft: each seed on its own novel maps) pools them:
+its success is over all its episodes of the split, and so is its interval. The sample-efficiency
+column reads the periodic evaluation: the env steps and wall time at which the run's success on a
+chosen split (test-1-10) first reached a threshold, or its best if it never did.
+
+``gap=True`` (``ltl-agent table --gap``, Craft) tabulates instead, per split, how many steps a
+successful episode took beyond the exact planner's shortest solution on the same map, with the
+mean steps beside the mean shortest.
 """
 
 from __future__ import annotations
@@ -17,6 +23,7 @@ from typing import Any
 
 from .config import A2CConfig
 from .errors import CheckpointError, MetricsError
+from .evaluate import wilson_interval
 from .metrics import read_metrics
 
 #: Learning settings that make a run a different recipe when changed from A2CConfig's defaults
@@ -49,6 +56,11 @@ class RunResult:
     target; None if it never did."""
     best: tuple[int, float, float] | None = None
     """The same at the periodic evaluation's best test-1-10 success."""
+    eval_seeds: int = 1
+    """Evaluation seeds pooled into ``success`` and ``ci``."""
+    steps: dict[str, tuple[float, float]] = field(default_factory=dict)
+    """Per split, over successful episodes with a planner solution (Craft): (mean steps to the
+    first accepting state, mean of the planner's shortest)."""
 
 
 @dataclass
@@ -68,14 +80,11 @@ def read_run(path: Path, results_file: str = "eval.json") -> RunResult:
     config = read_config(path)
     results = _json(path / results_file, hint="run `ltl-agent eval RUN CORPUS` first")
     try:
-        rows = [r for r in results["results"] if r["seed"] == results["results"][0]["seed"]]
-        success = {r["split"]: float(r["success"]) for r in rows}
-        formulas = {r["split"]: int(r["formulas"]) for r in rows}
-        ci = {r["split"]: (float(r["ci_low"]), float(r["ci_high"])) for r in rows}
+        success, formulas, ci, gap_steps, seeds = _pool_seeds(results["results"])
         model, corpus = model_and_corpus(config, results)
         seed = int(config["seed"])
     except (KeyError, TypeError, ValueError, IndexError) as e:
-        raise CheckpointError(f"{path}: config.json or eval.json lacks {e}") from None
+        raise CheckpointError(f"{path}: config.json or {results_file} lacks {e}") from None
     wall = _wall_times(path / "train.csv")
     reached = best = None
     eval_csv = path / "eval.csv"
@@ -98,7 +107,35 @@ def read_run(path: Path, results_file: str = "eval.json") -> RunResult:
         env_steps=int(steps) if steps is not None else 0,
         wall_time=max(wall.values()) if wall else float("nan"),
         success=success, formulas=formulas, ci=ci, reached=reached, best=best,
+        eval_seeds=seeds, steps=gap_steps,
     )
+
+
+def _pool_seeds(rows: list[dict[str, Any]]):
+    """Per split, the evaluation seeds' episodes pooled: success, episodes, Wilson interval,
+    (mean steps, mean shortest) of the successes with a planner solution; and the seed count."""
+    by_split: dict[str, list[dict[str, Any]]] = {}
+    for r in rows:
+        by_split.setdefault(str(r["split"]), []).append(r)
+    success, formulas, ci, steps = {}, {}, {}, {}
+    for split, rs in by_split.items():
+        if len(rs) == 1:  # one evaluation seed: the file's own figures
+            (r,) = rs
+            success[split], formulas[split] = float(r["success"]), int(r["formulas"])
+            ci[split] = (float(r["ci_low"]), float(r["ci_high"]))
+        else:
+            k = sum(int(r["successes"]) for r in rs)
+            n = sum(int(r["formulas"]) for r in rs)
+            success[split], formulas[split], ci[split] = k / n, n, wilson_interval(k, n)
+        # the gap is a mean over each seed's successes (in Craft a success always has a plan)
+        gapped = [r for r in rs if r.get("optimality_gap") is not None and int(r["successes"])]
+        if gapped:
+            w = sum(int(r["successes"]) for r in gapped)
+            mean = sum(float(r["mean_steps"]) * int(r["successes"]) for r in gapped) / w
+            gap = sum(float(r["optimality_gap"]) * int(r["successes"]) for r in gapped) / w
+            steps[split] = (mean, mean - gap)
+    seeds = len({r["seed"] for r in rows})
+    return success, formulas, ci, steps, seeds
 
 
 def model_and_corpus(
@@ -142,8 +179,9 @@ def group_runs(runs: list[RunResult]) -> list[Row]:
     return list(rows.values())
 
 
-def markdown_table(runs: list[RunResult], splits: list[str] | None = None) -> str:
-    """The results table as GitHub markdown."""
+def markdown_table(runs: list[RunResult], splits: list[str] | None = None,
+                   gap: bool = False) -> str:
+    """The results table as GitHub markdown (``gap``: the optimality-gap table instead)."""
     if not runs:
         raise CheckpointError("no runs given")
     if splits is None:
@@ -151,15 +189,13 @@ def markdown_table(runs: list[RunResult], splits: list[str] | None = None) -> st
         for r in runs:
             seen.update(dict.fromkeys(s for s in r.success if s != "train"))
         splits = list(seen)
+    if gap:
+        return _gap_table(runs, splits)
     head = ["model", "corpus", "seeds", "env steps", *splits,
             f"first {EFFICIENCY_TARGET:g} on {EFFICIENCY_SPLIT} (steps, wall)"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for row in group_runs(runs):
-        lo_steps, hi_steps = (f(r.env_steps for r in row.runs) for f in (min, max))
-        steps = _steps(lo_steps)
-        if hi_steps != lo_steps:  # seeds stopped at different points: say so
-            steps += f"-{_steps(hi_steps)}"
-        cells = [row.model, row.corpus, ",".join(str(r.seed) for r in row.runs), steps]
+        cells = _row_label(row)
         for split in splits:
             have = [r for r in row.runs if split in r.success]
             if not have:
@@ -175,6 +211,43 @@ def markdown_table(runs: list[RunResult], splits: list[str] | None = None) -> st
     notes = ("Single seed: success [95% Wilson interval over the split's formulas]; several "
              "seeds: mean (min-max over training seeds). Every formula of each split, "
              "deterministic policy.")
+    eval_seeds = max(r.eval_seeds for r in runs)
+    if eval_seeds > 1:
+        notes += (f" Each formula once per evaluation seed ({eval_seeds}, each on its own novel "
+                  "maps): a run's success and interval are over all its episodes.")
+    return "\n".join(lines) + "\n\n" + notes + "\n"
+
+
+def _row_label(row: Row) -> list[str]:
+    lo_steps, hi_steps = (f(r.env_steps for r in row.runs) for f in (min, max))
+    steps = _steps(lo_steps)
+    if hi_steps != lo_steps:  # seeds stopped at different points: say so
+        steps += f"-{_steps(hi_steps)}"
+    return [row.model, row.corpus, ",".join(str(r.seed) for r in row.runs), steps]
+
+
+def _gap_table(runs: list[RunResult], splits: list[str]) -> str:
+    if not any(r.steps for r in runs):
+        raise CheckpointError("no run's evaluation has an optimality gap (a Craft evaluation "
+                              "records one: the planner's shortest solution of each episode)")
+    head = ["model", "corpus", "seeds", "env steps", *splits]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for row in group_runs(runs):
+        cells = _row_label(row)
+        for split in splits:
+            have = [r.steps[split] for r in row.runs if split in r.steps]
+            if not have:
+                cells.append("")
+                continue
+            mean, shortest = (sum(v) / len(have) for v in zip(*have))
+            gaps = [m - s for m, s in have]
+            band = f", {min(gaps):+.2f} to {max(gaps):+.2f}" if len(have) > 1 else ""
+            cells.append(f"{mean - shortest:+.2f} ({mean:.2f} vs {shortest:.2f}{band})")
+        lines.append("| " + " | ".join(cells) + " |")
+    notes = ("Steps a successful episode took beyond the exact planner's shortest solution on "
+             "its map: mean extra steps (mean steps to the first accepting state vs the "
+             "planner's mean over the same episodes; several training seeds: their mean, and the "
+             "range of their gaps). Every formula of each split, every evaluation seed.")
     return "\n".join(lines) + "\n\n" + notes + "\n"
 
 

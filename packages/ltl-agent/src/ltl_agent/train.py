@@ -30,7 +30,7 @@ from ltl_datagen.corpus import read_corpus, with_extra_training
 from .checkpoint import LOCK, hold_run, load_checkpoint, restore_optimizer, save_checkpoint
 from .config import A2CConfig
 from .curriculum import Curriculum
-from .envs import check_corpus, corpus_domain, make_env
+from .envs import check_corpus, make_env
 from .errors import CheckpointError, ConfigError
 from .evaluate import _to_env, evaluate
 from .metrics import MetricsLog
