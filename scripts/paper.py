@@ -137,6 +137,10 @@ CRAFT_RUNS = [
     # test-1-10: on Symbol it took test-1-10 from 0.73 to 0.93 (ours-s1/s2 to the clock recipe)
     Run("ours-rename-commute-clock-s1", "craft", "ours", 1, CRAFT_STEPS, rename=True,
         commute=True, clock=True),
+    # ahead of ours-s1 on every split from 5M env steps (periodic test-1-10 at 5.4 / 6.1 / 6.9M:
+    # 0.311 / 0.320 / 0.328 against 0.262 / 0.270 / 0.293): its second seed
+    Run("ours-rename-commute-clock-s2", "craft", "ours", 2, CRAFT_STEPS, rename=True,
+        commute=True, clock=True),
     Run("no-structure-s1", "craft", "no-structure", 1, CRAFT_STEPS),
     Run("ours-s2", "craft", "ours", 2, CRAFT_STEPS),
     Run("no-language-s1", "craft", "no-language", 1, CRAFT_STEPS),
