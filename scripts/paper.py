@@ -139,6 +139,11 @@ CRAFT_RUNS = [
         commute=True, clock=True),
     # ahead of ours-s1 on every split from 5M env steps (periodic test-1-10 at 5.4 / 6.1 / 6.9M:
     # 0.311 / 0.320 / 0.328 against 0.262 / 0.270 / 0.293): its second seed
+    # ours-s1 at 20M scores 0.73 / 0.55 on test-in / test-1-10 on its training maps against
+    # 0.48 / 0.36 on novel ones (first 512 formulas): it learnt the 256 maps of the training
+    # bank. The same recipe with 16x the candidate maps (each formula still a pool of 16)
+    Run("ours-rename-commute-clock-bank4096-s1", "craft", "ours", 1, CRAFT_STEPS, rename=True,
+        commute=True, clock=True, settings=("map_bank=4096",)),
     Run("ours-rename-commute-clock-s2", "craft", "ours", 2, CRAFT_STEPS, rename=True,
         commute=True, clock=True),
     Run("no-structure-s1", "craft", "no-structure", 1, CRAFT_STEPS),

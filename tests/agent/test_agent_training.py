@@ -414,3 +414,29 @@ def test_evaluation_environments_kept_by_the_caller_replay_exactly(craft_corpus,
     again = evaluate(agent, corpus, seeds=(0, 3), num_envs=4, envs=kept)
     assert len(made) == 2 * built  # nothing new built
     assert repr(first) == repr(again) == repr(fresh)
+
+
+def test_map_bank_reaches_the_craft_env_and_is_refused_for_symbol(symbol_corpus, craft_corpus,
+                                                                   tmp_path, monkeypatch):
+    """map_bank sets how many candidate maps Craft training draws its pools from (the run's
+    config keeps it); Symbol has no maps, so another value there is a one-line error."""
+    import ltl_agent.train as tr
+    from ltl_agent.envs import make_env
+
+    banks = []
+
+    def spy(*args, **kwargs):
+        env = make_env(*args, **kwargs)
+        banks.append(env.maps.bank_size)
+        return env
+
+    monkeypatch.setattr(tr, "make_env", spy)
+    run = train(craft_corpus, tmp_path / "craft", _config(map_bank=512, total_env_steps=64 * 15),
+                progress=False, log=lambda m: None)
+    assert banks == [512] and load_checkpoint(run).config.map_bank == 512
+    with pytest.raises(ConfigError, match="map_bank is a Craft setting"):
+        train(symbol_corpus, tmp_path / "symbol", _config(map_bank=512), progress=False,
+              log=lambda m: None)
+    with pytest.raises(ConfigError, match="map_bank must be positive"):
+        train(craft_corpus, tmp_path / "zero", _config(map_bank=0), progress=False,
+              log=lambda m: None)

@@ -119,6 +119,11 @@ class A2CConfig:
     """Not in the paper: the env's observation gains ``clock`` (one-hot of the steps taken), which
     every model's observation encoder reads with the rest; the agent then need not count out the
     horizon to act at the step a formula's end requires. Training and evaluation both show it."""
+    map_bank: int = 256
+    """Craft: candidate maps shared by all training formulas (the env's ``map_bank``); each
+    formula trains on a pool of 16 solvable maps among them, so the agent meets at most this many
+    layouts (more, relabelled, with ``rename``). Evaluation always draws novel maps. Symbol has
+    no maps: another value there is an error."""
     train_mix: str = ""
     """A second corpus whose train split joins the training formulas (e.g. formulas the hardness
     filter rejects: ``ltl-datagen make --allow-constant --max-accept-ratio 1``); test splits stay
@@ -137,6 +142,7 @@ class A2CConfig:
             "num_envs", "rollout_steps",
             "total_env_steps", "lr", "rmsprop_eps", "curriculum_step", "curriculum_window",
             "curriculum_patience", "log_interval", "checkpoint_interval", "max_grad_norm",
+            "map_bank",
         ):
             if getattr(self, name) <= 0:
                 raise ConfigError(f"{name} must be positive, got {getattr(self, name)}")

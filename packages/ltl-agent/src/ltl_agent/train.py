@@ -30,7 +30,7 @@ from ltl_datagen.corpus import read_corpus, with_extra_training
 from .checkpoint import LOCK, hold_run, load_checkpoint, restore_optimizer, save_checkpoint
 from .config import A2CConfig
 from .curriculum import Curriculum
-from .envs import check_corpus, make_env
+from .envs import check_corpus, corpus_domain, make_env
 from .errors import CheckpointError, ConfigError
 from .evaluate import _to_env, evaluate
 from .metrics import MetricsLog
@@ -173,6 +173,11 @@ def _train(
             f"({counts['dropped_in_train']} already there, {counts['dropped_held_out']} in a "
             "held-out test split)")
     extra_env: dict[str, Any] = {}
+    if corpus_domain(corpus) == "craft":
+        extra_env["map_bank"] = config.map_bank
+    elif config.map_bank != A2CConfig().map_bank:
+        raise ConfigError(f"map_bank is a Craft setting (its maps); {corpus_path} is a "
+                          f"{corpus_domain(corpus)} corpus")
     if config.rename:
         extra_env["rename_propositions"] = True
     if config.commute:
