@@ -126,7 +126,8 @@ def test_bad_eval_options_are_one_line_errors(symbol_corpus, tmp_path):
                           (["--max-formulas", "-1"], "--max-formulas"),
                           (["--seeds", "0,-1"], "comma-separated integers in [0, 2^32)"),
                           (["--seeds", str(2**70)], "comma-separated integers in [0, 2^32)"),
-                          (["--split", "nope"], "has no split 'nope'")]:
+                          (["--split", "nope"], "has no split 'nope'"),
+                          (["--training-maps"], "training maps are a Craft evaluation")]:
         r = CliRunner().invoke(main, ["eval", str(run), str(symbol_corpus), *args])
         _assert_clean_error(r, message)
     assert not (run / "eval.json").exists()
@@ -138,3 +139,40 @@ def _assert_clean_error(result, message: str) -> None:
     assert isinstance(result.exception, SystemExit), repr(result.exception)
     assert message in result.output, result.output
 
+
+
+def test_training_maps_evaluate_on_the_pools_training_drew_from(craft_corpus, tmp_path,
+                                                                monkeypatch):
+    """eval --training-maps (a Craft diagnostic): the env draws from the run's training bank
+    (map seed 0, the run's map_bank, pools of 16), not novel maps; eval.json says so and the
+    table gives it its own row."""
+    import ltl_agent.evaluate as ev
+
+    run = tmp_path / "run"
+    r = CliRunner().invoke(main, [
+        "train", str(craft_corpus), "--out", str(run), "--num-envs", "16", "--set", "map_bank=64",
+        "--total-env-steps", str(16 * 15), "--eval-interval", "0", "--no-progress"])
+    assert r.exit_code == 0, r.output
+    made = []
+    real = ev.make_env
+
+    def spy(*args, **kwargs):
+        env = real(*args, **kwargs)
+        made.append((env.maps.novel, env.maps.bank_size, env.maps.pool_size, env.maps.map_seed))
+        return env
+
+    monkeypatch.setattr(ev, "make_env", spy)
+    out = tmp_path / "train-maps.json"
+    r = CliRunner().invoke(main, ["eval", str(run), str(craft_corpus), "--split", "test-in",
+                                  "--max-formulas", "8", "--training-maps", "--json-out", str(out)])
+    assert r.exit_code == 0, r.output
+    assert made and set(made) == {(False, 64, 16, 0)}
+    assert json.loads(out.read_text())["maps"] == "training"
+    made.clear()
+    r = CliRunner().invoke(main, ["eval", str(run), str(craft_corpus), "--split", "test-in",
+                                  "--max-formulas", "8", "--seeds", "3"])
+    assert r.exit_code == 0, r.output
+    assert set(made) == {(True, 256, 1, 3)}  # the protocol: novel maps of the evaluation seed
+    shutil.copy(out, run / "eval-train-maps.json")
+    r = CliRunner().invoke(main, ["table", str(run), "--results", "eval-train-maps.json"])
+    assert r.exit_code == 0 and "training maps" in r.output, r.output

@@ -192,8 +192,11 @@ def _interruptible(fn, *args, **kwargs) -> None:
               help="Symbol: act on this many equivalent views of each formula at once (renamed "
                    "and/or commuted, as the run trained), logits averaged; 1 is the standard "
                    "protocol.")
+@click.option("--training-maps", is_flag=True,
+              help="Craft diagnostic, not the protocol: maps from the pools training drew from "
+                   "instead of novel ones (how much of the success is memorised maps).")
 def eval_cmd(run, corpus, seeds, splits, num_envs, max_formulas, json_out, per_formula,
-             views) -> None:
+             views, training_maps) -> None:
     """Success rate (95% Wilson CI) per split of the deterministic policy of RUN on CORPUS."""
 
     from ltl_datagen.corpus import read_corpus
@@ -223,7 +226,7 @@ def eval_cmd(run, corpus, seeds, splits, num_envs, max_formulas, json_out, per_f
     if not seed_list:
         raise click.BadParameter("give at least one seed", param_hint="--seeds")
     results = _run(evaluate, agent, data, list(splits) or None, seed_list, num_envs, max_formulas,
-                   views=views)
+                   views=views, training_maps=training_maps)
     click.echo(f"{'split':<12} {'seed':>4} {'n':>6} {'success':>8} {'95% CI':>17} "
                f"{'steps':>6} {'gap':>6}")
     for r in results:
@@ -233,6 +236,7 @@ def eval_cmd(run, corpus, seeds, splits, num_envs, max_formulas, json_out, per_f
     payload = {"run": str(run), "corpus": str(corpus), "model": ckpt.config.model,
                "update": ckpt.counters.get("update"), "env_steps": ckpt.counters.get("env_steps"),
                **({"views": views} if views > 1 else {}),
+               **({"maps": "training"} if training_maps else {}),
                "results": [r.to_dict() for r in results]}
     _run(atomic_write_text, path, json.dumps(payload, indent=2) + "\n")
     click.echo(f"wrote {path}")

@@ -72,8 +72,13 @@ def evaluate_split(
     num_envs: int = 256,
     max_formulas: int = 0,
     envs: dict | None = None,
+    training_maps: bool = False,
 ) -> SplitResult:
     """Run one deterministic episode on each formula of ``split`` (the first ``max_formulas``).
+
+    ``training_maps`` (Craft, a diagnostic, not the protocol): draw each formula's map from the
+    pool training drew from (the run's ``map_bank`` of map seed 0, 16 solvable maps a formula)
+    instead of a novel map, to measure how much of the agent's success is memorised maps.
 
     ``envs``: a dict kept by the caller across evaluations (training's periodic ones) in which
     the environments are kept and reused. A seeded reset replays them exactly, and what they
@@ -87,10 +92,15 @@ def evaluate_split(
     # (each costs the planner a search)
     maps = ({"novel_maps": True, "map_seed": seed, "map_pool": 1}
             if agent.spec.domain == "craft" else {})
+    if training_maps:
+        if agent.spec.domain != "craft":
+            raise LtlAgentError("training maps are a Craft evaluation (Symbol has no maps)")
+        bank = getattr(getattr(agent, "config", None), "map_bank", 256)
+        maps = {"novel_maps": False, "map_seed": 0, "map_pool": 16, "map_bank": bank}
     envs = {} if envs is None else envs
 
     def env_of(n: int):
-        key = (split, seed, n)
+        key = (split, seed, n, training_maps)
         if key not in envs:
             envs[key] = make_env(corpus, split, n, model=model, spec=agent.spec, seed=seed,
                                  selection="sequential", **maps)
@@ -162,10 +172,11 @@ def evaluate(
     max_formulas: int = 0,
     envs: dict | None = None,
     views: int = 1,
+    training_maps: bool = False,
 ) -> list[SplitResult]:
     """:func:`evaluate_split` for each split (default: every test split) and seed (``envs``:
     see there); ``views > 1``: :func:`ltl_agent.views.evaluate_views` instead (Symbol, a run
-    trained with renaming or commuted operands)."""
+    trained with renaming or commuted operands); ``training_maps``: see :func:`evaluate_split`."""
     if num_envs < 1 or max_formulas < 0 or any(s < 0 for s in seeds) or not seeds:
         raise LtlAgentError(
             f"evaluation needs num_envs >= 1, max_formulas >= 0 and at least one seed, all seeds "
@@ -180,7 +191,7 @@ def evaluate(
         return [evaluate_views(agent, corpus, s, views, seed, num_envs, max_formulas)
                 for seed in seeds for s in splits]
     return [
-        evaluate_split(agent, corpus, s, seed, num_envs, max_formulas, envs)
+        evaluate_split(agent, corpus, s, seed, num_envs, max_formulas, envs, training_maps)
         for seed in seeds
         for s in splits
     ]

@@ -157,6 +157,8 @@ def model_and_corpus(
         corpus = f"{corpus}, clock"
     if results.get("views"):  # evaluated on a view ensemble (ltl-agent eval --views): its own row
         corpus = f"{corpus}, {int(results['views'])} views"
+    if results.get("maps") == "training":  # a diagnostic on training maps: its own row
+        corpus = f"{corpus}, training maps"
     defaults = A2CConfig()
     for name in RECIPE_FIELDS:  # another learning setting: its own row, named by the change
         if name in config and config[name] != getattr(defaults, name):
