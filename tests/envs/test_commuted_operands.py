@@ -16,6 +16,7 @@ from ltl_envs.errors import LtlEnvsError
 from ltl_envs.vector import COMMUTATIVE
 
 from .conftest import SYMBOL_TRAIN
+from .lockstep import step_in_lockstep
 
 #: Formulas with nested, unequal & and | operands (the shared fixture has few).
 FORMULAS = [
@@ -63,8 +64,8 @@ def test_commuted_episodes_show_the_formula_up_to_operand_order_and_live_the_sam
     plain = SymbolVectorEnv(corpus, "train", n, seed=5)
     names = {v: k for k, v in env.vocabulary.items()}
     commutative = [env.vocabulary[op] for op in COMMUTATIVE]
-    obs, info = env.reset()
-    pobs, pinfo = plain.reset()
+    obs, _ = env.reset()
+    pobs, _ = plain.reset()
     rng = np.random.default_rng(0)
     flipped = candidates = episodes = differing = 0
     while episodes < 400:
@@ -90,12 +91,8 @@ def test_commuted_episodes_show_the_formula_up_to_operand_order_and_live_the_sam
         cand &= (pobs["formula_children"][:, :, 0] >= 0)
         flipped += int((swapped & cand).sum())
         candidates += int(cand.sum())
-        obs, r, term, _, info = env.step(actions)
-        pobs, pr, pterm, _, pinfo = plain.step(actions)
-        np.testing.assert_array_equal(r, pr)
-        np.testing.assert_array_equal(term, pterm)
-        for key in ("dfa_state", "success", "violation", "formula_id", "valuation"):
-            np.testing.assert_array_equal(info[key], pinfo[key])
+        obs, pobs, term, _ = step_in_lockstep(
+            env, plain, actions, ("dfa_state", "success", "violation", "formula_id", "valuation"))
         episodes += int(term.sum())
     assert differing > 0
     # a fair coin per commutative node and episode

@@ -28,6 +28,7 @@ from ltl_envs.errors import (
 from ltl_envs.solvability import candidate_maps, craft_solvable
 
 from .craft_runs import lasting_acceptance, rollout
+from .lockstep import step_in_lockstep
 
 
 def _trace_sets(valuations):
@@ -376,7 +377,7 @@ def test_renamed_episodes_are_the_plain_episodes_up_to_names(craft_corpus):
     env = CraftVectorEnv(craft_corpus, "train", n, seed=5, rename_propositions=True)
     plain = CraftVectorEnv(craft_corpus, "train", n, seed=5)
     obs, info = env.reset()
-    pobs, pinfo = plain.reset()
+    pobs, _ = plain.reset()
     rng = np.random.default_rng(5)
     kind_letter = {env.vocabulary[a]: i for i, a in enumerate(W.ALPHABET)}
     seen, episodes, successes = set(), 0, 0
@@ -407,12 +408,8 @@ def test_renamed_episodes_are_the_plain_episodes_up_to_names(craft_corpus):
         np.testing.assert_array_equal(env.optimal_actions(), plain.optimal_actions())
         plan_a = env.optimal_actions()[np.arange(n), np.minimum(env.t, env.horizon - 1)]
         actions = np.where(rng.random(n) < 0.6, plan_a, rng.integers(0, 5, n)).astype(np.int64)
-        obs, r, term, _, info = env.step(actions)
-        pobs, pr, pterm, _, pinfo = plain.step(actions)
-        np.testing.assert_array_equal(r, pr)
-        np.testing.assert_array_equal(term, pterm)
-        for key in ("valuation", "dfa_state", "success", "formula_id", "shortest"):
-            np.testing.assert_array_equal(info[key], pinfo[key])
+        obs, pobs, term, info = step_in_lockstep(
+            env, plain, actions, ("valuation", "dfa_state", "success", "formula_id", "shortest"))
         episodes += int(term.sum())
         successes += int(info["success"].sum())
     assert episodes > 200 and successes > 50 and len(seen) > 100  # 24 x 24 renamings

@@ -16,6 +16,7 @@ import torch
 
 from ltl_datagen.corpus import Corpus
 
+from .config import A2CConfig
 from .envs import check_corpus, make_env
 from .errors import LtlAgentError
 from .models import Agent, EnvSpec
@@ -77,8 +78,9 @@ def evaluate_split(
     """Run one deterministic episode on each formula of ``split`` (the first ``max_formulas``).
 
     ``training_maps`` (Craft, a diagnostic, not the protocol): draw each formula's map from the
-    pool training drew from (the run's ``map_bank`` of map seed 0, 16 solvable maps a formula)
-    instead of a novel map, to measure how much of the agent's success is memorised maps.
+    pool training drew from (the run's ``map_bank``, every other map setting the env's default,
+    as in training) instead of a novel map, to measure how much of the agent's success is
+    memorised maps.
 
     ``envs``: a dict kept by the caller across evaluations (training's periodic ones) in which
     the environments are kept and reused. A seeded reset replays them exactly, and what they
@@ -95,8 +97,8 @@ def evaluate_split(
     if training_maps:
         if agent.spec.domain != "craft":
             raise LtlAgentError("training maps are a Craft evaluation (Symbol has no maps)")
-        bank = getattr(getattr(agent, "config", None), "map_bank", 256)
-        maps = {"novel_maps": False, "map_seed": 0, "map_pool": 16, "map_bank": bank}
+        maps = {"map_bank": getattr(getattr(agent, "config", None), "map_bank",
+                                    A2CConfig.map_bank)}
     envs = {} if envs is None else envs
 
     def env_of(n: int):

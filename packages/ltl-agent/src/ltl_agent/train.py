@@ -175,7 +175,7 @@ def _train(
     extra_env: dict[str, Any] = {}
     if corpus_domain(corpus) == "craft":
         extra_env["map_bank"] = config.map_bank
-    elif config.map_bank != A2CConfig().map_bank:
+    elif config.map_bank != A2CConfig.map_bank:
         raise ConfigError(f"map_bank is a Craft setting (its maps); {corpus_path} is a "
                           f"{corpus_domain(corpus)} corpus")
     if config.rename:

@@ -286,7 +286,6 @@ class FormulaVectorEnv(VectorEnv):
                                  f"layers of the {k} propositions")
         self._layers = k * np.arange(len(alphabet) // k, dtype=np.int64)
         self._letter_powers = 1 << np.arange(len(alphabet), dtype=np.int64)
-        self.perm = np.tile(np.arange(k, dtype=np.int64), (n, 1))
         # per env, alphabet letter -> the letter it goes by (propositions through perm)
         self._letter_perm = np.tile(np.arange(len(alphabet), dtype=np.int64), (n, 1))
         self._letter_kind = np.array([self.vocabulary[a] for a in alphabet], np.int64)
@@ -301,10 +300,15 @@ class FormulaVectorEnv(VectorEnv):
         for group in self.rename_groups:
             g = np.asarray(group, dtype=np.int64)
             perm[:, g] = g[np.argsort(u[:, g], axis=1, kind="stable")]
-        self.perm[idx] = perm
         letters = (perm[:, None, :] + self._layers[None, :, None]).reshape(idx.size, -1)
         self._letter_perm[idx] = letters
         self._kind_map[idx[:, None], self._letter_kind[None, :]] = self._letter_kind[letters]
+
+    @property
+    def perm(self) -> np.ndarray:
+        """(num_envs, k): ``perm[i, j]`` is the name proposition ``j`` goes by in env ``i``'s
+        episode (identity unless renaming); the first layer of the letters' renaming."""
+        return self._letter_perm[:, : self.domain.k]
 
     def _original_valuations(self, renamed: np.ndarray) -> np.ndarray:
         """Bit sets over the alphabet as the renamed episodes produced them -> the original
@@ -461,9 +465,10 @@ class FormulaVectorEnv(VectorEnv):
         return out
 
     def _observation(self) -> dict[str, np.ndarray]:
-        kinds = self._kinds.copy()
         if self.rename_propositions:
-            kinds = np.take_along_axis(self._kind_map, kinds.astype(np.int64), axis=1)
+            kinds = np.take_along_axis(self._kind_map, self._kinds.astype(np.int64), axis=1)
+        else:
+            kinds = self._kinds.copy()
         obs = {
             "formula_kinds": kinds,
             "formula_children": self._children.copy(),
