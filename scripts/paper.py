@@ -144,6 +144,11 @@ CRAFT_RUNS = [
     # bank. The same recipe with 16x the candidate maps (each formula still a pool of 16)
     Run("ours-rename-commute-clock-bank4096-s1", "craft", "ours", 1, CRAFT_STEPS, rename=True,
         commute=True, clock=True, settings=("map_bank=4096",)),
+    # the same with the last step's valuation in the observation (the 18 bits the DFA read, as
+    # Symbol's observation shows): the grid shows where the robot stands, not which closer_p its
+    # move made true, and episodes mostly end in a violation within their first steps
+    Run("ours-rename-commute-clock-bank4096-val-s1", "craft", "ours", 1, CRAFT_STEPS,
+        rename=True, commute=True, clock=True, settings=("map_bank=4096", "valuation=true")),
     Run("ours-rename-commute-clock-s2", "craft", "ours", 2, CRAFT_STEPS, rename=True,
         commute=True, clock=True),
     Run("no-structure-s1", "craft", "no-structure", 1, CRAFT_STEPS),

@@ -126,14 +126,16 @@ def test_a_run_with_a_training_mix_gets_its_own_row(base_run, tmp_path):
 
 
 def test_augmentations_and_changed_learning_settings_get_their_own_rows(base_run, tmp_path):
-    """commute, clock and a changed learning setting (hidden=128) each make a recipe of their
+    """commute, clock, Craft's valuation and a changed learning setting (hidden=128) each make a
+    recipe of their
     own, never another seed of the plain row; seeds, threads and the like do not."""
     plain = _variant(base_run, tmp_path, "p1", "ours", 1, {"test-in": 0.5, "test-1-10": 0.25})
     other_seed = _variant(base_run, tmp_path, "p2", "ours", 2, {"test-in": 0.5, "test-1-10": 0.75})
     config = json.loads((other_seed / "config.json").read_text())
     (other_seed / "config.json").write_text(json.dumps({**config, "threads": 2}))
     changes = {"c1": {"rename": True, "commute": True}, "k1": {"clock": True},
-               "h1": {"hidden": 128}, "e1": {"rename": True, "entropy_coef": 0.01}}
+               "h1": {"hidden": 128}, "e1": {"rename": True, "entropy_coef": 0.01},
+               "v1": {"valuation": True}}
     runs = [plain, other_seed]
     for name, change in changes.items():
         run = _variant(base_run, tmp_path, name, "ours", 1, {"test-in": 0.5, "test-1-10": 0.5})
@@ -149,7 +151,7 @@ def test_augmentations_and_changed_learning_settings_get_their_own_rows(base_run
     base = set(labels[0].split(", "))
     assert [set(label.split(", ")) - base for label in labels] == [
         set(), {"renamed", "commuted"}, {"clock"}, {"hidden=128"},
-        {"renamed", "entropy_coef=0.01"}]
+        {"renamed", "entropy_coef=0.01"}, {"valuation"}]
     assert "| 1,2 |" in result.output  # the two plain seeds share a row
 
 

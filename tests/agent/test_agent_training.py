@@ -388,6 +388,38 @@ def test_clock_reaches_training_and_evaluation_and_the_encoder_reads_it(symbol_c
     assert result.formulas == len(corpus.split_indices("test-1-10"))
 
 
+def test_craft_valuation_reaches_training_resume_and_evaluation(symbol_corpus, craft_corpus,
+                                                                tmp_path):
+    """valuation=True: Craft training shows the env's ``valuation`` (18 bits), the checkpoint's
+    spec and config say so, a resume keeps it, and evaluation builds envs that show it; a run
+    without it (as Craft runs trained before it) resumes and evaluates without it. Symbol always
+    shows its valuation: True there is a one-line error."""
+    from ltl_agent.envs import make_env
+
+    cfg = dict(num_envs=8, total_env_steps=8 * 15 * 2, checkpoint_interval=1)
+    run = train(craft_corpus, tmp_path / "val", _config(valuation=True, **cfg), progress=False,
+                log=lambda m: None)
+    plain = train(craft_corpus, tmp_path / "plain", _config(**cfg), progress=False,
+                  log=lambda m: None)
+    ckpt, base = load_checkpoint(run), load_checkpoint(plain)
+    assert ckpt.config.valuation is True and ckpt.spec.obs["valuation"] == [18]
+    assert base.config.valuation is False and "valuation" not in base.spec.obs
+    assert ckpt.agent().encoder.proj[0].in_features == base.agent().encoder.proj[0].in_features + 18
+    corpus = read_corpus(craft_corpus)
+    assert make_env(corpus, "test-in", 2, spec=ckpt.spec).valuation is True
+    assert make_env(corpus, "test-in", 2, spec=base.spec).valuation is False
+    for out in (run, plain):
+        train(craft_corpus, out, resume=True, total_env_steps=8 * 15 * 3, progress=False,
+              log=lambda m: None)
+    assert load_checkpoint(run).spec.obs["valuation"] == [18]
+    assert "valuation" not in load_checkpoint(plain).spec.obs
+    (result,) = evaluate(load_checkpoint(run).agent(), corpus, splits=["test-in"], num_envs=4)
+    assert result.formulas == len(corpus.split_indices("test-in"))
+    with pytest.raises(ConfigError, match="valuation is a Craft setting"):
+        train(symbol_corpus, tmp_path / "symbol", _config(valuation=True), progress=False,
+              log=lambda m: None)
+
+
 def test_evaluation_environments_kept_by_the_caller_replay_exactly(craft_corpus, tmp_path,
                                                                     monkeypatch):
     """evaluate(envs=...) builds each environment once and gives the results a fresh one gives

@@ -288,6 +288,25 @@ def test_lookahead_row_of_the_action_taken_is_the_valuation_the_step_gives(craft
     assert (seen > 0).all()
 
 
+def test_valuation_shows_the_bits_the_last_step_gave_and_zeros_after_a_reset(craft_corpus):
+    env = CraftVectorEnv(craft_corpus, "train", 32, seed=2)
+    assert env.single_observation_space["valuation"].shape == (len(W.ALPHABET),)
+    obs, _ = env.reset()
+    assert obs["valuation"].dtype == np.int8 and not obs["valuation"].any()
+    rng = np.random.default_rng(2)
+    resets = lit = 0
+    for _ in range(60):
+        a = rng.integers(0, 5, 32)
+        obs, _, term, trunc, info = env.step(a)
+        bits = (info["valuation"][:, None] >> np.arange(len(W.ALPHABET))) & 1
+        done = term | trunc
+        np.testing.assert_array_equal(obs["valuation"][~done], bits[~done])
+        assert not obs["valuation"][done].any()  # the next episode's first observation
+        resets += int(done.sum())
+        lit += int(bits[~done].any(axis=1).sum())
+    assert resets > 20 and lit > 100
+
+
 def test_lookahead_can_be_left_out_for_the_papers_observation(craft_corpus):
     env = CraftEnv(craft_corpus, "train", lookahead=False)
     assert "lookahead" not in env.observation_space.spaces
@@ -296,6 +315,11 @@ def test_lookahead_can_be_left_out_for_the_papers_observation(craft_corpus):
     check_env(env, skip_render_check=True)
     with pytest.raises(ArgumentError, match="lookahead"):
         CraftVectorEnv(craft_corpus, "train", 2, lookahead=1)
+    env = CraftEnv(craft_corpus, "train", valuation=False)
+    assert "valuation" not in env.observation_space.spaces
+    assert "valuation" not in env.reset(seed=0)[0]
+    with pytest.raises(ArgumentError, match="valuation"):
+        CraftVectorEnv(craft_corpus, "train", 2, valuation="yes")
 
 
 def test_unsolvable_formula_is_reported_and_served_as_failure(tmp_path):
@@ -399,6 +423,8 @@ def test_renamed_episodes_are_the_plain_episodes_up_to_names(craft_corpus):
             pobs["inventory"])
         np.testing.assert_array_equal(
             np.take_along_axis(obs["lookahead"], letters[:, None, :], 2), pobs["lookahead"])
+        np.testing.assert_array_equal(np.take_along_axis(obs["valuation"], letters, 1),
+                                      pobs["valuation"])
         for i in range(n):
             for k, shown in zip(pobs["formula_kinds"][i], obs["formula_kinds"][i]):
                 a = kind_letter.get(int(k))

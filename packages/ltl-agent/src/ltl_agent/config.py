@@ -119,6 +119,12 @@ class A2CConfig:
     """Not in the paper: the env's observation gains ``clock`` (one-hot of the steps taken), which
     every model's observation encoder reads with the rest; the agent then need not count out the
     horizon to act at the step a formula's end requires. Training and evaluation both show it."""
+    valuation: bool = False
+    """Craft: the env's ``valuation`` observation (the 18 bits the step just taken gave, as
+    Symbol's observation always shows), which every model's observation encoder reads with the
+    rest; the grid shows where the robot stands, not which letters (``closer_p``, a ``use``) its
+    last move made true. False: the observation Craft runs had before it. Symbol always shows
+    its valuation: True there is an error."""
     map_bank: int = 256
     """Craft: candidate maps shared by all training formulas (the env's ``map_bank``); each
     formula trains on a pool of 16 solvable maps among them, so the agent meets at most this many

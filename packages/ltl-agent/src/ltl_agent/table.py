@@ -155,6 +155,8 @@ def model_and_corpus(
         corpus = f"{corpus}, commuted"
     if config.get("clock"):  # observed the step number: its own row
         corpus = f"{corpus}, clock"
+    if config.get("valuation"):  # Craft, observed the last step's valuation: its own row
+        corpus = f"{corpus}, valuation"
     if results.get("views"):  # evaluated on a view ensemble (ltl-agent eval --views): its own row
         corpus = f"{corpus}, {int(results['views'])} views"
     if results.get("maps") == "training":  # a diagnostic on training maps: its own row

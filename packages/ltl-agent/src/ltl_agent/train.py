@@ -175,9 +175,13 @@ def _train(
     extra_env: dict[str, Any] = {}
     if corpus_domain(corpus) == "craft":
         extra_env["map_bank"] = config.map_bank
+        extra_env["valuation"] = config.valuation
     elif config.map_bank != A2CConfig.map_bank:
         raise ConfigError(f"map_bank is a Craft setting (its maps); {corpus_path} is a "
                           f"{corpus_domain(corpus)} corpus")
+    elif config.valuation:
+        raise ConfigError(f"valuation is a Craft setting ({corpus_path} is a "
+                          f"{corpus_domain(corpus)} corpus, whose observation always shows it)")
     if config.rename:
         extra_env["rename_propositions"] = True
     if config.commute:

@@ -21,6 +21,11 @@ Observation (besides the formula arrays of :mod:`ltl_envs.vector`):
   The authors' code gave its agent the same information (``closer_feature``, the distance change
   per action and object); without it an agent must infer from the grid which move makes
   ``closer_p`` true before it can learn any formula (README, "Craft results").
+* ``valuation`` (unless ``valuation=False``): ``MultiBinary`` (18,) int8, the valuation bits
+  (``ALPHABET`` order) that the step just taken gave, zeros at reset: what Symbol's ``valuation``
+  shows, the letter the DFA last read. The grid shows where the robot is, not which letters its
+  last move made true (``closer_p``, a ``use`` at an object), and the formula's progress turns on
+  exactly those. With renaming, the renamed episode's bits (as the grid).
 
 ``rename_propositions=True`` (a training augmentation, :mod:`ltl_envs.vector`) renames the four
 workshops (``tree, toolshed, workbench, factory``) among themselves and the four resources among
@@ -83,8 +88,9 @@ class CraftVectorEnv(FormulaVectorEnv):
     episode seed), ``novel_maps`` (False; True draws the candidate maps from a stream disjoint
     from training's, so an evaluation with it never meets a map training used: ``ltl-agent eval``
     sets it, with ``map_seed`` = the evaluation seed), ``lookahead`` (True: the ``lookahead``
-    observation; False leaves it out, the paper's observation). The first three must be >= 1;
-    pool and tries are capped at ``map_bank``.
+    observation; False leaves it out, the paper's observation), ``valuation`` (True: the
+    ``valuation`` observation; False leaves it out, as Craft runs trained before it had one). The
+    first three must be >= 1; pool and tries are capped at ``map_bank``.
     """
 
     domain = CRAFT
@@ -100,7 +106,7 @@ class CraftVectorEnv(FormulaVectorEnv):
     def __init__(
         self, corpus, split: str = "train", num_envs: int = 1, *, map_pool: int = 16,
         map_bank: int = 256, map_tries: int = 64, map_seed: int = 0, novel_maps: bool = False,
-        lookahead: bool = True, **kwargs: Any,
+        lookahead: bool = True, valuation: bool = True, **kwargs: Any,
     ) -> None:
         # Checked before the corpus is loaded; a pool or a try budget of 0 would otherwise serve
         # every formula as unsolvable without a word.
@@ -109,6 +115,7 @@ class CraftVectorEnv(FormulaVectorEnv):
         map_tries = checks.integer("map_tries", map_tries, lo=1)
         map_seed = checks.seed_value("map_seed", map_seed)
         self.lookahead = checks.flag("lookahead", lookahead)  # read by _domain_spaces
+        self.valuation = checks.flag("valuation", valuation)
         super().__init__(corpus, split, num_envs, **kwargs)
         self.maps = MapBank(self.horizon, bank_size=map_bank, pool_size=map_pool,
                             max_tries=map_tries, map_seed=map_seed,
@@ -122,6 +129,7 @@ class CraftVectorEnv(FormulaVectorEnv):
         self._start_pos = np.zeros(n, dtype=np.int64)
         self._start_dir = np.zeros(n, dtype=np.int64)
         self._plans = np.full((n, self.horizon), -1, dtype=np.int8)
+        self._last_bits = np.zeros((n, len(W.ALPHABET)), dtype=np.int8)
         self._features = W.features(self._world())
         f = self.bank.n
         self._pool_start = np.full(f, -1, dtype=np.int64)
@@ -161,6 +169,7 @@ class CraftVectorEnv(FormulaVectorEnv):
             "distances": gym.spaces.Box(0.0, 1.0, (W.N_OBJECTS,), np.float32),
             **({"lookahead": gym.spaces.Box(0.0, 1.0, (len(W.ACTIONS), len(W.ALPHABET)),
                                             np.float32)} if self.lookahead else {}),
+            **({"valuation": gym.spaces.MultiBinary(len(W.ALPHABET))} if self.valuation else {}),
         }
 
     def _action_space(self) -> gym.Space:
@@ -212,15 +221,17 @@ class CraftVectorEnv(FormulaVectorEnv):
         self._start_dir[idx] = self.dir[idx]
         self.shortest[idx] = self._pool_shortest[k]
         self._plans[idx] = self._pool_plans[k]
+        self._last_bits[idx] = 0
         self._features = W.features(self._world())
 
     def _step_world(self, actions: np.ndarray) -> np.ndarray:
         new = W.step(self._world(), actions)
         self.pos, self.dir, self.status = new.pos, new.dir, new.status
         after = W.features(new)
-        val = W.transition_valuations(self._features, after)
+        bits = W.transition_bits(self._features, after)
+        self._last_bits[...] = bits
         self._features = after
-        return self._original_valuations(val)
+        return self._original_valuations(W.pack_bits(bits))
 
     def _domain_obs(self) -> dict[str, np.ndarray]:
         n = self.num_envs
@@ -243,6 +254,8 @@ class CraftVectorEnv(FormulaVectorEnv):
         }
         if self.lookahead:
             obs["lookahead"] = W.successors(self._world(), self._features)[1].astype(np.float32)
+        if self.valuation:
+            obs["valuation"] = self._last_bits.copy()
         return obs
 
     def _episode_info(self, info: dict[str, Any], done: np.ndarray) -> None:
