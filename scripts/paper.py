@@ -130,6 +130,9 @@ SYMBOL_RUNS = [
     Run("progression-rename-commute-s3", "symbol", "progression", 3, STEPS, **HEADLINE),
 ]
 CRAFT_STEPS = 20_000_000
+#: Craft's recipe: Symbol's augmentations, 4,096 candidate training maps, the valuation observed.
+CRAFT_RECIPE = {"rename": True, "commute": True, "clock": True,
+                "settings": ("map_bank=4096", "valuation=true")}
 CRAFT_RUNS = [
     Run("ours-s1", "craft", "ours", 1, CRAFT_STEPS),
     # Symbol's whole recipe on Craft (renamed propositions within Craft's groups, commuted
@@ -148,7 +151,19 @@ CRAFT_RUNS = [
     # Symbol's observation shows): the grid shows where the robot stands, not which closer_p its
     # move made true, and episodes mostly end in a violation within their first steps
     Run("ours-rename-commute-clock-bank4096-val-s1", "craft", "ours", 1, CRAFT_STEPS,
-        rename=True, commute=True, clock=True, settings=("map_bank=4096", "valuation=true")),
+        **CRAFT_RECIPE),
+    # the recipe's second and third seeds, and the three ablations on the same observation, maps
+    # and augmentations
+    Run("ours-rename-commute-clock-bank4096-val-s2", "craft", "ours", 2, CRAFT_STEPS,
+        **CRAFT_RECIPE),
+    Run("no-structure-rename-commute-clock-bank4096-val-s1", "craft", "no-structure", 1,
+        CRAFT_STEPS, **CRAFT_RECIPE),
+    Run("no-language-rename-commute-clock-bank4096-val-s1", "craft", "no-language", 1,
+        CRAFT_STEPS, **CRAFT_RECIPE),
+    Run("no-time-rename-commute-clock-bank4096-val-s1", "craft", "no-time", 1, CRAFT_STEPS,
+        **CRAFT_RECIPE),
+    Run("ours-rename-commute-clock-bank4096-val-s3", "craft", "ours", 3, CRAFT_STEPS,
+        **CRAFT_RECIPE),
     Run("ours-rename-commute-clock-s2", "craft", "ours", 2, CRAFT_STEPS, rename=True,
         commute=True, clock=True),
     Run("no-structure-s1", "craft", "no-structure", 1, CRAFT_STEPS),

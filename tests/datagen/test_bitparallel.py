@@ -94,3 +94,36 @@ def test_an_empty_batch_has_no_constant_answers():
     rng = np.random.default_rng(0)
     empty = sample_trees(np.array([3]), SYMBOL, rng).take(np.arange(0))
     assert batch_constant_accepted(empty, SYMBOL, 15).shape == (0,)
+
+
+@pytest.mark.parametrize("horizon", [1, 2, 4, 15, 31])
+def test_constant_prefilter_equals_the_exact_check_at_every_horizon(horizon, monkeypatch):
+    """All-false/all-true first on the batch as it is, the rest renumbered and in chunks: the
+    answer is still "some constant trace over the domain satisfies the tree", tree by tree."""
+    from ltl_datagen import bitparallel
+    from ltl_datagen.domains import Domain
+
+    one = Domain("one", ("a",), SYMBOL.unary_ops, SYMBOL.binary_ops)  # more operators than letters
+    monkeypatch.setattr(bitparallel, "_EVAL_BYTES", 4 * 20 * 32 * 7)  # chunks of 7 trees
+    for domain in (SYMBOL, CRAFT, one):
+        rng = np.random.default_rng(horizon)
+        batch = sample_trees(rng.integers(1, 21, 400), domain, rng)
+        full = evaluate(batch, constant_traces(domain, horizon), horizon, domain).any(axis=1)
+        got = bitparallel.batch_constant_accepted(batch, domain, horizon)
+        assert got.dtype == bool and np.array_equal(got, full), domain.name
+
+
+def test_constant_prefilter_finds_each_kind_of_constant_by_hand():
+    from ltl_datagen.bitparallel import batch_constant_accepted
+    from ltl_datagen.formula import parse
+    from ltl_datagen.trees import formulas_to_batch
+
+    texts = {
+        "G !a & G !e": True,  # all-false only
+        "G a & G (b & c)": True,  # all-true only
+        "G (a & !d) & F e": True,  # neither: a and e held, d never
+        "a & X !a": False,  # no constant
+        "G (a & !a)": False,
+    }
+    batch = formulas_to_batch([parse(t) for t in texts], SYMBOL)
+    assert batch_constant_accepted(batch, SYMBOL, 15).tolist() == list(texts.values())

@@ -218,3 +218,51 @@ def test_replace_subtree_refuses_an_index_outside_the_formula():
     with pytest.raises(IndexError, match=r"^node 3 is outside a formula of size 3$"):
         replace_subtree(parse("a U b"), 3, ap("c"))
     assert DiversityConfig().to_dict() == {"samples": 100, "max_overlap": 0.1, "tries": 30}
+
+
+HALF_D = "G(a <-> X !a) & G(b <-> X !b) & (a U b) & d"  # also about half of A's traces
+
+
+def _spy_samples(monkeypatch) -> list[int]:
+    from ltl_datagen import mutation
+
+    seeds: list[int] = []
+    real = mutation.sample_accepted
+
+    def spy(dfa, horizon, domain, n, seed, rows=None):
+        seeds.append(seed)
+        return real(dfa, horizon, domain, n, seed, rows=rows)
+
+    monkeypatch.setattr(mutation, "sample_accepted", spy)
+    return seeds
+
+
+def test_a_s_traces_are_drawn_once_per_call_and_judge_every_mutant(monkeypatch):
+    """Three mutants reach the diversity test: one draw of A's traces (from the call's seed)
+    serves all three, and each verdict is the one its own draw with that seed gives."""
+    seeds = _spy_samples(monkeypatch)
+    b, stats = _partner(monkeypatch, HARD, [HALF, HALF_D, DIVERSE], rng=np.random.default_rng(4))
+    assert seeds == [int(np.random.default_rng(4).integers(2**63))]
+    assert b is not None and str(b.formula) == str(parse(DIVERSE).canonicalize())
+    assert stats["not_diverse"] == 2 and stats["spot_calls"] == 3
+    cfg = HardnessConfig()
+    a = judge(parse(HARD).canonicalize(), SYMBOL, cfg)
+    for text, diverse in ((HALF, False), (HALF_D, False), (DIVERSE, True)):
+        vb = judge(parse(text).canonicalize(), SYMBOL, cfg)
+        assert (overlap(a, vb, SYMBOL, 100, seeds[0]) <= 0.1) is diverse, text
+
+
+def test_no_trace_of_a_is_drawn_when_no_mutant_reaches_the_diversity_test(monkeypatch):
+    seeds = _spy_samples(monkeypatch)
+    b, stats = _partner(monkeypatch, ALL_OPS, ["F a", "G b", "F c"])
+    assert b is None and seeds == [] and stats == {"mutants": 3}
+
+
+def test_each_call_draws_its_own_traces(monkeypatch):
+    """The draw is per call, not per A: the next call's seed comes from the task rng again."""
+    seeds = _spy_samples(monkeypatch)
+    rng = np.random.default_rng(9)
+    _partner(monkeypatch, HARD, [HALF], rng=rng)
+    _partner(monkeypatch, HARD, [HALF], rng=rng)
+    again = np.random.default_rng(9)
+    assert seeds == [int(again.integers(2**63)), int(again.integers(2**63))]

@@ -1,12 +1,14 @@
 """The tree sampler is uniform over labelled trees of a size (chi-square against exact counts)."""
 
+import hashlib
 import itertools
 from collections import Counter
 
 import numpy as np
+import pytest
 from scipy import stats
 
-from ltl_datagen.domains import SYMBOL, Domain
+from ltl_datagen.domains import CRAFT, SYMBOL, Domain
 from ltl_datagen.formula import Formula, parse
 from ltl_datagen.trees import formulas_to_batch, sample_shapes, sample_trees, tree_counts
 
@@ -97,3 +99,61 @@ def test_pattern_keys_of_a_subset_match_the_whole_batch():
     b = formulas_to_batch([parse(t) for t in texts], SYMBOL)
     first, second, other = b.pattern_keys(np.arange(3), SYMBOL.k)
     assert first == second != other
+
+
+def _digest(batch) -> str:
+    h = hashlib.sha256()
+    for x in (batch.arity, batch.label, batch.left, batch.right, batch.n_nodes):
+        h.update(x.dtype.str.encode())
+        h.update(np.ascontiguousarray(x).tobytes())
+    return h.hexdigest()[:16]
+
+
+def test_mixed_sizes_are_the_per_size_draws_in_increasing_size_order():
+    """One lock-step loop over all sizes must consume the generator exactly as one
+    ``sample_shapes`` call per distinct size, smallest first (how every stored corpus was drawn):
+    same trees in the same rows, same generator state after."""
+    sizes = np.array([7, 3, 12, 3, 1, 7, 20, 12, 3, 9])
+    whole_rng, part_rng = np.random.default_rng(21), np.random.default_rng(21)
+    whole = sample_trees(sizes, SYMBOL, whole_rng)
+    for n in np.unique(sizes):
+        idx = np.flatnonzero(sizes == n)
+        part = sample_shapes(int(n), len(idx), SYMBOL, part_rng)
+        for name in ("arity", "label", "left", "right"):
+            got = getattr(whole, name)[idx]
+            assert np.array_equal(got[:, :n], getattr(part, name)), (n, name)
+            assert not got[:, n:].any(), (n, name)  # padding
+    assert whole_rng.bit_generator.state == part_rng.bit_generator.state
+    assert whole.n_nodes.tolist() == sizes.tolist() and whole.arity.shape == (10, 20)
+
+
+def test_sampled_trees_are_pinned_to_the_historical_draws():
+    """Digests of a batch made by the one-pass-per-size sampler the corpora were generated with:
+    a sampler that draws differently (even uniformly) would change every corpus."""
+    for domain, want in ((SYMBOL, "4adbbb3c4bafe604"), (CRAFT, "cd2da4e9233fe02a")):
+        rng = np.random.default_rng(2024)
+        batch = sample_trees(rng.integers(1, 21, 2000), domain, rng)
+        assert _digest(batch) == want, domain.name
+        assert rng.random() == 0.08008906276875571
+
+
+def test_each_size_of_a_mixed_batch_is_uniform_over_its_trees():
+    universe = {n: [str(f) for f in _enumerate(n, TINY)] for n in (4, 5)}
+    rng = np.random.default_rng(12)
+    counts = [60 * len(universe[4]), 60 * len(universe[5]), 50]
+    sizes = rng.permutation(np.repeat([4, 5, 2], counts))
+    batch = sample_trees(sizes, TINY, rng)
+    for n, trees in universe.items():
+        seen = Counter(str(batch.to_formula(int(i), TINY)) for i in np.flatnonzero(sizes == n))
+        assert set(seen) <= set(trees)
+        _, p = stats.chisquare(np.array([seen[u] for u in trees]))
+        assert p > 1e-3, (n, p)
+
+
+def test_sizes_below_one_and_empty_shapes():
+    with pytest.raises(ValueError, match=r"^tree size must be at least 1$"):
+        sample_trees(np.array([3, 0]), SYMBOL, np.random.default_rng(0))
+    rng = np.random.default_rng(0)
+    empty = sample_shapes(4, 0, SYMBOL, rng)
+    assert empty.arity.shape == (0, 4) and len(empty) == 0
+    assert rng.bit_generator.state == np.random.default_rng(0).bit_generator.state

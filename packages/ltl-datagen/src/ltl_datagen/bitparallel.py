@@ -58,34 +58,35 @@ def evaluate(batch: TreeBatch, masks: np.ndarray, horizon: int, domain: Domain) 
     full = _DTYPE((1 << horizon) - 1)
     one = _DTYPE(1)
     order = np.argsort(-batch.n_nodes.astype(np.int64), kind="stable")
-    arity_all = batch.arity[order]
-    label_all = batch.label[order].astype(np.int64)
     # Node (tree j of the sorted order, column t) is row t * n + j of one flat value table, so
     # every read and write is a 1-D take/put of whole rows (much cheaper than 2-D fancy indexing).
+    # The tree arrays are held column by column (``[t, j]``): a column's nodes are contiguous.
     base = np.arange(n, dtype=np.int64)
-    left_all = batch.left[order].astype(np.int64) * n + base[:, None]
-    right_all = batch.right[order].astype(np.int64) * n + base[:, None]
+    arity_all = np.ascontiguousarray(batch.arity[order].T)
+    label_all = np.ascontiguousarray(batch.label[order].T).astype(np.int64)
+    left_all = batch.left[order].T.astype(np.int64, order="C") * n + base
+    right_all = batch.right[order].T.astype(np.int64, order="C") * n + base
     val = np.zeros((width * n, r), dtype=_DTYPE)
     un = {op: i for i, op in enumerate(domain.unary_ops)}
     bi = {op: i for i, op in enumerate(domain.binary_ops)}
     masks_t = np.ascontiguousarray(masks.T)  # (k, R)
-    live = np.arange(width)[None, :] < batch.n_nodes[order, None]
-    alive = live.sum(axis=0)  # trees with a node in each column: a prefix of the order
-    tree, col = np.nonzero((arity_all == 0) & live)  # every proposition node, all at once
-    val[col * n + tree] = masks_t[label_all[tree, col]]
+    live = np.arange(width)[:, None] < batch.n_nodes[order][None, :]
+    alive = live.sum(axis=1)  # trees with a node in each column: a prefix of the order
+    col, tree = np.nonzero((arity_all == 0) & live)  # every proposition node, all at once
+    val[col * n + tree] = masks_t[label_all[col, tree]]
     for t in range(width - 1, -1, -1):
         m = int(alive[t])
         if not m:
             continue
-        arity = arity_all[:m, t]
-        label = label_all[:m, t]
+        arity = arity_all[t, :m]
+        label = label_all[t, :m]
         out = val[t * n : t * n + m]
         unary_label = np.where(arity == 1, label, -1)
         for op, code in un.items():
             sel = np.flatnonzero(unary_label == code)
             if not sel.size:
                 continue
-            a = val.take(left_all[sel, t], axis=0)
+            a = val.take(left_all[t, sel], axis=0)
             if op == "!":
                 out[sel] = a ^ full
             elif op == "X":
@@ -101,7 +102,7 @@ def evaluate(batch: TreeBatch, masks: np.ndarray, horizon: int, domain: Domain) 
             sel = np.flatnonzero(binary_label == code)
             if not sel.size:
                 continue
-            a, b = val.take(left_all[sel, t], axis=0), val.take(right_all[sel, t], axis=0)
+            a, b = val.take(left_all[t, sel], axis=0), val.take(right_all[t, sel], axis=0)
             if op == "&":
                 out[sel] = a & b
             elif op == "|":
@@ -124,36 +125,58 @@ def _until(x: np.ndarray, y: np.ndarray, full) -> np.ndarray:
 def batch_constant_accepted(batch: TreeBatch, domain: Domain, horizon: int) -> np.ndarray:
     """Whether some constant sequence satisfies each tree: bool ``(len(batch),)``.
 
-    Truth on a constant trace depends only on the tree's own propositions, so each tree's
-    propositions are renumbered ``0..m-1`` in place and only the ``2**m_max`` constant traces
-    over ``m_max`` (the most any tree of the batch uses) are evaluated: 32 instead of 512 for
-    Craft training trees (at most 5 leaves), the same 32 for Symbol.
+    All-false and all-true first, on the batch as it is: they are the same trace under any
+    renaming of propositions, so they need no renumbering, and they satisfy about 94% of random
+    Symbol trees (measured), which then cost nothing more. Only the rest go through
+    :func:`_other_constants_accepted`.
     """
+    extremes = np.zeros((2, domain.k), dtype=_DTYPE)
+    extremes[1] = (1 << horizon) - 1
+    hit = evaluate(batch, extremes, horizon, domain).any(axis=1)
+    rest = np.flatnonzero(~hit)
+    if rest.size:
+        hit[rest] = _other_constants_accepted(batch.take(rest), domain, horizon)
+    return hit
+
+
+def _other_constants_accepted(batch: TreeBatch, domain: Domain, horizon: int) -> np.ndarray:
+    """Whether a constant sequence other than all-false and all-true satisfies each tree.
+
+    Truth on a constant trace depends only on the tree's own propositions, so each tree's
+    propositions are renumbered ``0..m-1`` and only the ``2**m_max`` constant traces over
+    ``m_max`` (the most any tree of the batch uses) are evaluated: 32 instead of 512 for Craft
+    training trees (at most 5 leaves), the same 32 for Symbol. Trees in chunks of bounded memory.
+    """
+    relabelled, m = _renumbered(batch, domain.k)
+    small = Domain(domain.name, domain.propositions[:m], domain.unary_ops, domain.binary_ops)
+    traces = constant_traces(small, horizon)
+    hit = np.zeros(len(batch), dtype=bool)
+    others = traces[1:-1]  # rows 0 and -1 are all-false and all-true
+    if not len(others):
+        return hit
+    width = max(1, batch.arity.shape[1])
+    chunk = max(1, _EVAL_BYTES // (4 * width * len(traces)))
+    for lo in range(0, len(batch), chunk):
+        part = np.arange(lo, min(lo + chunk, len(batch)))
+        hit[part] = evaluate(relabelled.take(part), others, horizon, small).any(axis=1)
+    return hit
+
+
+def _renumbered(batch: TreeBatch, k: int) -> tuple[TreeBatch, int]:
+    """``batch`` with each tree's propositions renumbered ``0..m-1`` in label order, and the
+    largest ``m`` (at least 1); the other arrays are shared, not copied."""
     leaf = batch.arity == 0
     cols = np.arange(batch.arity.shape[1])[None, :] < batch.n_nodes[:, None]
-    present = np.zeros((len(batch), domain.k), dtype=bool)
+    present = np.zeros((len(batch), k), dtype=bool)
     rows = np.nonzero(leaf & cols)
     present[rows[0], batch.label[rows].astype(np.int64)] = True
     rank = np.cumsum(present, axis=1) - 1
     m = int(present.sum(axis=1).max(initial=0))
-    relabelled = batch.take(np.arange(len(batch)))
-    relabelled.label = np.where(
-        leaf, rank[np.arange(len(batch))[:, None], batch.label.astype(np.int64)], batch.label
-    ).astype(np.int8)
-    small = Domain(
-        domain.name, domain.propositions[: max(m, 1)], domain.unary_ops, domain.binary_ops
-    )
-    traces = constant_traces(small, horizon)
-    # All-false and all-true first: they satisfy about 94% of random Symbol trees (measured), and
-    # for Craft's 512 constants the rest then costs a fraction. Trees in chunks of bounded memory.
-    hit = evaluate(relabelled, traces[[0, -1]], horizon, small).any(axis=1)
-    rest = np.flatnonzero(~hit)
-    width = max(1, batch.arity.shape[1])
-    chunk = max(1, _EVAL_BYTES // (4 * width * len(traces)))
-    for lo in range(0, rest.size, chunk):
-        part = rest[lo : lo + chunk]
-        hit[part] = evaluate(relabelled.take(part), traces, horizon, small).any(axis=1)
-    return hit
+    # operator labels are masked before indexing: a domain may have more operators than letters
+    as_letter = np.where(leaf, batch.label, 0).astype(np.int64)
+    label = np.where(leaf, rank[np.arange(len(batch))[:, None], as_letter], batch.label)
+    label = label.astype(np.int8)
+    return TreeBatch(batch.arity, label, batch.left, batch.right, batch.n_nodes), max(m, 1)
 
 
 #: Bytes of truth values one evaluation of the constant check holds at once (trees are chunked).

@@ -77,8 +77,17 @@ def random_mutants(
 
 def overlap(a: Verdict, b: Verdict, domain: Domain, samples: int, seed: int) -> float:
     """Share of ``samples`` uniform accepted traces of A that B also accepts."""
+    return share_accepted(b, accepted_traces(a, domain, samples, seed), domain)
+
+
+def accepted_traces(a: Verdict, domain: Domain, samples: int, seed: int) -> np.ndarray:
+    """``samples`` uniform accepted traces of A (domain valuations), a pure function of ``seed``."""
     horizon = len(a.rows) - 1 if a.rows else 0
-    traces = sample_accepted(a.dfa, horizon, domain, samples, seed, rows=a.rows)
+    return sample_accepted(a.dfa, horizon, domain, samples, seed, rows=a.rows)
+
+
+def share_accepted(b: Verdict, traces: np.ndarray, domain: Domain) -> float:
+    """Share of ``traces`` (domain valuations) that B accepts."""
     final = b.dfa.run(b.dfa.local_valuations(traces, domain))
     return float(b.dfa.accepting[final].mean())
 
@@ -101,21 +110,27 @@ def find_partner(
         # Mutants of a formula built from the domain's operators can be pre-filtered in batch.
         keep = ~batch_constant_accepted(formulas_to_batch(raw, domain), domain, hardness.horizon)
     trace_seed = int(rng.integers(2**63))
+    # A's traces depend on trace_seed alone (not on rng), so one draw, made when the first mutant
+    # gets this far, serves every mutant of this call with the very traces each would have drawn.
+    traces: np.ndarray | None = None
     stats["mutants"] = stats.get("mutants", 0) + len(raw)
     lo, hi = size_range
+    a_canon = str(a.formula)
     for f_raw, ok in zip(raw, keep):
         if not ok:
             continue
         b = f_raw.canonicalize()
         canon = str(b)  # printed canonical tree = canonical string
-        if canon == str(a.formula) or canon in seen or not lo <= b.size <= hi:
+        if canon == a_canon or canon in seen or not lo <= b.size <= hi:
             continue
         vb = judge(b, domain, hardness)
         counter = "cached_rejections" if vb.cached else "spot_calls"
         stats[counter] = stats.get(counter, 0) + 1
         if not vb.accepted:
             continue
-        if overlap(a, vb, domain, diversity.samples, trace_seed) > diversity.max_overlap:
+        if traces is None:
+            traces = accepted_traces(a, domain, diversity.samples, trace_seed)
+        if share_accepted(vb, traces, domain) > diversity.max_overlap:
             stats["not_diverse"] = stats.get("not_diverse", 0) + 1
             continue
         return vb

@@ -129,62 +129,109 @@ def sample_shapes(n: int, count: int, domain: Domain, rng: np.random.Generator) 
     """``count`` uniform random trees of exactly ``n`` elements over ``domain``."""
     if n < 1:
         raise ValueError("tree size must be at least 1")
-    L, U, B = domain.k, len(domain.unary_ops), len(domain.binary_ops)
-    cdf = _option_cdf(n, L, U, B)
-    rows = np.arange(count)
-    stack = np.zeros((count, n + 1), dtype=np.int64)
-    stack[:, 0] = n
-    sp = np.ones(count, dtype=np.int64)
-    size = np.zeros((count, n), dtype=np.int64)
-    arity = np.zeros((count, n), dtype=np.int8)
-    draws = rng.random((n, count))
-    for t in range(n):
-        sp -= 1
-        s = stack[rows, sp]
-        size[:, t] = s
-        opt = (draws[t][:, None] >= cdf[s]).sum(axis=1)
-        leaf = s == 1
-        unary = ~leaf & (opt == 0)
-        binary = ~leaf & (opt > 0)
-        arity[:, t] = np.where(leaf, 0, np.where(unary, 1, 2))
-        # Push the right subtree first so that the left one is expanded next (pre-order).
-        right_size = s - 1 - opt
-        stack[rows[binary], sp[binary]] = right_size[binary]
-        sp[binary] += 1
-        child = np.where(unary, s - 1, opt)
-        has_child = unary | binary
-        stack[rows[has_child], sp[has_child]] = child[has_child]
-        sp[has_child] += 1
-    n_labels = np.choose(arity, [L, U, B])
-    label = (rng.random((count, n)) * n_labels).astype(np.int8)
-    cols = np.arange(n)
-    left = np.where(arity > 0, cols + 1, 0)
-    nxt_size = np.concatenate([size[:, 1:], np.zeros((count, 1), dtype=np.int64)], axis=1)
-    right = np.where(arity == 2, cols + 1 + nxt_size, 0)
-    return TreeBatch(
-        arity,
-        label,
-        left.astype(np.int16),
-        right.astype(np.int16),
-        np.full(count, n, dtype=np.int16),
-    )
+    return _sample(np.full(count, n, dtype=np.int64), n, domain, rng)
 
 
 def sample_trees(sizes: np.ndarray, domain: Domain, rng: np.random.Generator) -> TreeBatch:
-    """Uniform random trees with the given sizes (one per entry), padded to the largest size."""
+    """Uniform random trees with the given sizes (one per entry), padded to the largest size.
+
+    The result, and the generator's state after it, are those of drawing each distinct size in
+    increasing order with :func:`sample_shapes` (the historical one-pass-per-size loop, which
+    every stored corpus was made with); all sizes just grow in one lock-step loop.
+    """
     sizes = np.asarray(sizes, dtype=np.int64)
     width = int(sizes.max())
-    count = len(sizes)
-    out = TreeBatch.empty(count, width)
-    out.n_nodes[:] = sizes
-    for n in np.unique(sizes):
-        idx = np.flatnonzero(sizes == n)
-        part = sample_shapes(int(n), len(idx), domain, rng)
-        out.arity[idx, :n] = part.arity
-        out.label[idx, :n] = part.label
-        out.left[idx, :n] = part.left
-        out.right[idx, :n] = part.right
-    return out
+    if sizes.min() < 1:
+        raise ValueError("tree size must be at least 1")
+    return _sample(sizes, width, domain, rng)
+
+
+def _sample(sizes: np.ndarray, width: int, domain: Domain, rng: np.random.Generator) -> TreeBatch:
+    """Trees of ``sizes`` (all >= 1) in ``width`` columns; see :func:`sample_trees`.
+
+    Trees are grown largest first (stable), so the trees still growing at column ``t`` are a
+    prefix of that order and every step works on slices, not masks.
+    """
+    order = np.argsort(-sizes, kind="stable")
+    desc = sizes[order]
+    option_u, label_u = _uniform_draws(desc, width, rng)
+    L, U, B = domain.k, len(domain.unary_ops), len(domain.binary_ops)
+    arity, size = _grow(desc, option_u, _option_cdf(width, L, U, B))
+    n_labels = np.choose(arity, [L, U, B])
+    label = (label_u * n_labels).astype(np.int8)  # padding: draw 0, label 0
+    cols = np.arange(width)
+    left = np.where(arity > 0, cols + 1, 0)
+    right = np.where(arity == 2, cols + 1 + size[:, 1:], 0)
+    back = np.empty_like(order)
+    back[order] = np.arange(len(order))
+    return TreeBatch(
+        arity[back],
+        label[back],
+        left[back].astype(np.int16),
+        right[back].astype(np.int16),
+        sizes.astype(np.int16),
+    )
+
+
+def _uniform_draws(desc: np.ndarray, width: int, rng: np.random.Generator):
+    """The uniform draws of every tree: ``option_u[t, p]`` for node ``t`` of the tree at position
+    ``p`` of ``desc`` (its shape), ``label_u[p, t]`` for that node's label; padding is 0.
+
+    Why this layout: the historical sampler took, for each distinct size ``n`` in increasing
+    order with ``c`` trees of it, ``rng.random((n, c))`` (node ``t`` of the ``j``-th such tree at
+    ``[t, j]``) and then ``rng.random((c, n))`` for the labels. One ``rng.random`` of the total
+    length yields the same numbers in the same order, and with ``desc`` sorted by decreasing size
+    (ties in batch order) each size's trees are one block of columns (rows) to copy them into.
+    """
+    count = len(desc)
+    n_values, first, counts = np.unique(desc, return_index=True, return_counts=True)
+    flat = rng.random(int(2 * (n_values * counts).sum()))
+    option_u = np.zeros((width, count))
+    label_u = np.zeros((count, width))
+    at = 0
+    for n, p, c in zip(n_values.tolist(), first.tolist(), counts.tolist()):
+        option_u[:n, p : p + c] = flat[at : at + n * c].reshape(n, c)
+        label_u[p : p + c, :n] = flat[at + n * c : at + 2 * n * c].reshape(c, n)
+        at += 2 * n * c
+    return option_u, label_u
+
+
+def _grow(desc: np.ndarray, option_u: np.ndarray, cdf: np.ndarray):
+    """Arity of every node and size of the subtree rooted there, top-down in pre-order.
+
+    Each tree keeps a stack of the sizes of the subtrees still to expand; the node at column
+    ``t`` pops one and picks its option with draw ``option_u[t]``: unary, or binary with the
+    left size the option's index. Pushes write every growing tree's stack slot and advance only
+    the trees that push (a slot above a stack's top is never read before it is written), which
+    spares boolean compaction. ``size`` has one extra column of zeros so that ``size[:, t + 1]``
+    is defined for the last column.
+    """
+    width, count = option_u.shape
+    depth = width + 1
+    stack = np.zeros(count * depth, dtype=np.int64)  # tree p's stack at p * depth, flat
+    stack[::depth] = desc
+    sp = np.arange(count, dtype=np.int64) * depth + 1  # flat index of each stack's top + 1
+    size = np.zeros((count, width + 1), dtype=np.int64)
+    arity = np.zeros((count, width), dtype=np.int8)
+    alive = np.searchsorted(-desc, -np.arange(width), side="left")  # trees with n > t
+    for t in range(width):
+        m = int(alive[t])
+        top = sp[:m]
+        top -= 1  # a view: pops every growing tree's stack
+        s = stack[top]
+        size[:m, t] = s
+        # a node at column t spans at most width - t elements, so later options are 2.0 (unused)
+        options = cdf[:, : max(1, width - t - 1)]
+        opt = (option_u[t, :m, None] >= options[s]).sum(axis=1)
+        grows = s > 1
+        binary = grows & (opt > 0)
+        arity[:m, t] = grows.view(np.int8) + binary.view(np.int8)
+        # Push the right subtree first so that the left one is expanded next (pre-order).
+        stack[top] = s - 1 - opt
+        top += binary
+        stack[top] = np.where(binary, opt, s - 1)
+        top += grows
+    return arity, size
 
 
 def formulas_to_batch(formulas: list[Formula], domain: Domain) -> TreeBatch:
