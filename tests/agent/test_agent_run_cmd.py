@@ -189,7 +189,7 @@ def test_show_writes_the_agent_beside_the_planner_on_one_novel_map(craft_run, cr
     result = CliRunner().invoke(main, args)
     assert result.exit_code == 0, result.output
     assert f"formula {fid} (test-in): F gold" in result.output
-    assert f"planner success in {shown.shortest} steps" in result.output
+    assert f"planner success in {shown.shortest} step" in result.output
     with Image.open(out) as gif:
         assert gif.n_frames == len(shown.frames)
     again = CliRunner().invoke(main, args)

@@ -41,7 +41,7 @@ class Outcome:
     steps: int
 
     def __str__(self) -> str:
-        return f"{self.result} in {self.steps} steps"
+        return f"{self.result} in {self.steps} step{'' if self.steps == 1 else 's'}"
 
 
 @dataclass(frozen=True)
