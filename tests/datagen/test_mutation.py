@@ -185,7 +185,7 @@ def test_counters_add_up_over_calls_and_name_cached_rejections(monkeypatch):
     assert stats == {"mutants": 3, "spot_calls": 2, "cached_rejections": 1, "not_diverse": 2}
 
 
-def test_the_traces_of_a_are_drawn_with_a_seed_from_the_task_rng(monkeypatch):
+def _spy_samples(monkeypatch) -> list[int]:
     from ltl_datagen import mutation
 
     seeds: list[int] = []
@@ -196,6 +196,11 @@ def test_the_traces_of_a_are_drawn_with_a_seed_from_the_task_rng(monkeypatch):
         return real(dfa, horizon, domain, n, seed, rows=rows)
 
     monkeypatch.setattr(mutation, "sample_accepted", spy)
+    return seeds
+
+
+def test_the_traces_of_a_are_drawn_with_a_seed_from_the_task_rng(monkeypatch):
+    seeds = _spy_samples(monkeypatch)
     _partner(monkeypatch, HARD, [DIVERSE], rng=np.random.default_rng(7))
     assert seeds == [int(np.random.default_rng(7).integers(2**63))]
 
@@ -221,20 +226,6 @@ def test_replace_subtree_refuses_an_index_outside_the_formula():
 
 
 HALF_D = "G(a <-> X !a) & G(b <-> X !b) & (a U b) & d"  # also about half of A's traces
-
-
-def _spy_samples(monkeypatch) -> list[int]:
-    from ltl_datagen import mutation
-
-    seeds: list[int] = []
-    real = mutation.sample_accepted
-
-    def spy(dfa, horizon, domain, n, seed, rows=None):
-        seeds.append(seed)
-        return real(dfa, horizon, domain, n, seed, rows=rows)
-
-    monkeypatch.setattr(mutation, "sample_accepted", spy)
-    return seeds
 
 
 def test_a_s_traces_are_drawn_once_per_call_and_judge_every_mutant(monkeypatch):
