@@ -68,6 +68,25 @@ def test_probe_evaluation_matches_running_each_dfa(small_corpus):
     assert np.array_equal(traces_solved(_stack(records), some), want)
 
 
+
+def test_probe_evaluation_of_sampled_pairs_in_chunks(small_corpus, monkeypatch):
+    """Pairs that are not every (u, v) in order (Craft's sampled probes) take the general lookup;
+    formulas split across chunks give the same rows."""
+    import ltl_datagen.blind as blind
+
+    corpus = read_corpus(small_corpus)
+    records = list(corpus.records())
+    rng = np.random.default_rng(5)
+    first, then = rng.integers(0, 32, (2, 40))
+    first[:3] = then[:3] = 7  # repeated pairs and a constant
+    probes = blind.Probes(first, then, corpus.horizon)
+    monkeypatch.setattr(blind, "_CHUNK_CELLS", probes.size * 3)  # 3 formulas per chunk
+    solved = probe_solved(_stack(records), probes)
+    traces = probes.traces()
+    assert solved.shape == (len(records), probes.size)
+    for f, record in enumerate(records):
+        assert np.array_equal(solved[f], _accepts(record, traces)), record.canonical
+
 def test_the_bound_is_achieved_by_its_trace_and_beats_every_probe(small_corpus):
     corpus = read_corpus(small_corpus)
     records = list(corpus.records("train"))

@@ -143,6 +143,14 @@ def _chunks(n: int, probes: Probes) -> list[slice]:
 
 
 def _probe_chunk(stack: DFAStack, probes: Probes, rows: slice) -> np.ndarray:
+    """``probe_solved`` for the formulas in ``rows``.
+
+    The state after ``u^i`` depends on ``u`` alone and whether holding ``v`` for ``m`` steps ends
+    accepting on ``v`` alone, so both tables are built per distinct valuation (32 for Symbol),
+    not per pair (1,024), and each probe is one lookup in the second table at the state the
+    first gives. Where the pairs are every ``(u, v)`` in order (Symbol), the lookup reads whole
+    rows: one contiguous gather of ``n_valuations`` booleans per (formula, u, split point).
+    """
     T = probes.horizon
     start = stack.start[rows]
     # Only the states of these formulas are needed: re-base them to a compact range.
@@ -150,22 +158,29 @@ def _probe_chunk(stack: DFAStack, probes: Probes, rows: slice) -> np.ndarray:
     hi = int(stack.start[rows.stop]) if rows.stop < stack.n_formulas else stack.table.shape[0]
     table = stack.table[lo:hi].astype(np.int64) - lo
     acc = stack.accepting[lo:hi]
-    u, v = probes.first, probes.then
-    # prefix[f, pair, i]: state of formula f after u^i (i = 1..T).
-    prefix = np.empty((start.size, u.size, T), dtype=np.int64)
-    state = np.broadcast_to((start - lo)[:, None], (start.size, u.size))
-    for i in range(T):
-        state = table[state, u[None, :]]
-        prefix[:, :, i] = state
-    # hold_acc[s, pair, m]: whether holding v for m steps from state s ends accepting (m = 0..T-1).
-    hold_acc = np.empty((table.shape[0], v.size, T), dtype=bool)
-    state = np.broadcast_to(np.arange(table.shape[0])[:, None], (table.shape[0], v.size))
+    n_states = table.shape[0]
+    us, u_of = np.unique(probes.first, return_inverse=True)
+    vs, v_of = np.unique(probes.then, return_inverse=True)
+    # prefix[f, u, k]: state of formula f after u^(k+1).
+    prefix = np.empty((start.size, us.size, T), dtype=np.int64)
+    state = np.broadcast_to((start - lo)[:, None], (start.size, us.size))
+    for k in range(T):
+        state = table[state, us[None, :]]
+        prefix[:, :, k] = state
+    # ends[s, k, v]: holding v for the T - (k+1) steps after split point k+1, from s, accepts.
+    ends = np.empty((n_states, T, vs.size), dtype=bool)
+    state = np.broadcast_to(np.arange(n_states)[:, None], (n_states, vs.size))
     for m in range(T):
-        hold_acc[:, :, m] = acc[state]
-        state = table[state, v[None, :]]
-    m = T - 1 - np.arange(T)  # split point i = m_index + 1 leaves T - i steps of v
-    pair = np.arange(u.size)
-    solved = hold_acc[prefix, pair[None, :, None], m[None, None, :]]
+        ends[:, T - 1 - m, :] = acc[state]
+        state = table[state, vs[None, :]]
+    at = prefix * T + np.arange(T)  # row of ends.reshape(-1, vs.size) for (state, k)
+    full = us.size * vs.size == probes.first.size and np.array_equal(
+        u_of * vs.size + v_of, np.arange(probes.first.size)
+    )
+    if full:  # (f, u, k, v) rows, laid out as probes: pair (u, v) then k
+        solved = ends.reshape(-1, vs.size)[at].transpose(0, 1, 3, 2)
+    else:
+        solved = ends.reshape(-1)[at[:, u_of, :] * vs.size + v_of[None, :, None]]
     return solved.reshape(start.size, -1)
 
 
