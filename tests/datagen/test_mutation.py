@@ -164,6 +164,17 @@ def test_constant_mutants_are_dropped_in_batch_before_any_automaton(monkeypatch)
     assert stats == {"mutants": 3, "spot_calls": 1}
 
 
+def test_mutants_that_are_not_diverse_are_dropped_in_batch_before_any_automaton(monkeypatch):
+    """TEN accepts every trace of A = ALL_OPS (the same language), "TEN & F c" too: both fail the
+    diversity test on the raw trees and cost no Spot call; the first diverse hard mutant wins,
+    as it did when every mutant was compiled first."""
+    b, stats = _partner(monkeypatch, ALL_OPS, [TEN, TEN + " & F c", OTHER_TEN])
+    assert b is not None and str(b.formula) == str(parse(OTHER_TEN).canonicalize())
+    assert stats == {"mutants": 3, "not_diverse": 2, "spot_calls": 1}
+    assert judge(parse(TEN).canonicalize(), SYMBOL, HardnessConfig()).accepted  # hard, so it
+    # would have been compiled and then found not diverse
+
+
 def test_a_mutant_that_is_not_diverse_does_not_end_the_search(monkeypatch):
     b, stats = _partner(monkeypatch, HARD, [HALF, DIVERSE])
     assert b is not None and str(b.formula) == str(parse(DIVERSE).canonicalize())

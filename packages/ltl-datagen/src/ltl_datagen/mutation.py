@@ -16,7 +16,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from .bitparallel import batch_constant_accepted
+from .bitparallel import batch_constant_accepted, evaluate, traces_to_masks
 from .counting import sample_accepted
 from .domains import Domain
 from .formula import Formula
@@ -106,13 +106,28 @@ def find_partner(
     raw = random_mutants(a.formula, diversity.tries, size_range, domain, rng)
     keep = np.ones(len(raw), dtype=bool)
     ops = set(domain.unary_ops) | set(domain.binary_ops)
-    if hardness.reject_constant and a.formula.operators() <= ops:
-        # Mutants of a formula built from the domain's operators can be pre-filtered in batch.
-        keep = ~batch_constant_accepted(formulas_to_batch(raw, domain), domain, hardness.horizon)
+    # Mutants of a formula built from the domain's operators can be pre-filtered in batch.
+    batched = a.formula.operators() <= ops
+    batch = formulas_to_batch(raw, domain) if batched else None
+    if batched and hardness.reject_constant:
+        keep = ~batch_constant_accepted(batch, domain, hardness.horizon)
     trace_seed = int(rng.integers(2**63))
     # A's traces depend on trace_seed alone (not on rng), so one draw, made when the first mutant
     # gets this far, serves every mutant of this call with the very traces each would have drawn.
+    # Where the mutants are a tree batch, the diversity test runs first, on all survivors of the
+    # constant filter at once (bit-parallel, exact LTLf on the raw trees), so a mutant that
+    # accepts too many of A's traces costs no automaton; the mutant returned is the same first
+    # one to pass every test.
     traces: np.ndarray | None = None
+    if batched and keep.any():
+        traces = accepted_traces(a, domain, diversity.samples, trace_seed)
+        idx = np.flatnonzero(keep)
+        masks = traces_to_masks(traces, domain.k)
+        share = evaluate(batch.take(idx), masks, hardness.horizon, domain).mean(axis=1)
+        similar = idx[share > diversity.max_overlap]
+        if similar.size:
+            keep[similar] = False
+            stats["not_diverse"] = stats.get("not_diverse", 0) + int(similar.size)
     stats["mutants"] = stats.get("mutants", 0) + len(raw)
     lo, hi = size_range
     a_canon = str(a.formula)
