@@ -69,3 +69,57 @@ def test_cli_writes_one_split_per_family_and_refuses_to_overwrite(tmp_path):
     assert again.exit_code == 1 and "exists; pass --force" in again.output
     bad = CliRunner().invoke(main, ["families", "-o", str(out), "--force", "--family", "x"])
     assert bad.exit_code == 1 and "unknown family 'x'" in bad.output
+
+
+def test_a_filtered_family_keeps_the_first_solvable_formulas_in_draw_order():
+    """The check sees each candidate with make's per-formula map seed; unsolvable ones and ones
+    over the check's memory cap are dropped, and drawing stops once ``n`` are kept."""
+    from ltl_datagen.domains import CRAFT
+    from ltl_datagen.errors import AutomatonTooLarge
+    from ltl_datagen.families import solvable_family_formulas
+    from ltl_datagen.generate import stable_seed
+
+    calls = []
+
+    def check(f, *, horizon, n_maps, seed):
+        calls.append((str(f), horizon, n_maps, seed))
+        if "gold" in str(f):
+            raise AutomatonTooLarge(str(f), "states", 2, 1)
+        return "gem" not in str(f)
+
+    drawn = family_formulas("sequence", CRAFT, 40, seed=2)
+    kept, tried = solvable_family_formulas("sequence", CRAFT, 5, 2, check, horizon=9, n_maps=3)
+    want = [t for t in drawn if "gold" not in t and "gem" not in t][:5]
+    assert kept == want and tried == drawn.index(want[-1]) + 1 == len(calls)
+    for text, (seen, horizon, n_maps, seed) in zip(drawn, calls):
+        canonical = str(parse(text, CRAFT).canonicalize())
+        assert (horizon, n_maps, seed) == (9, 3, stable_seed(2, canonical)) and seen == str(
+            parse(text, CRAFT))
+
+
+def test_cli_writes_craft_families_of_solvable_formulas(tmp_path):
+    from ltl_datagen.generate import solvability_check, stable_seed
+
+    if solvability_check("craft") is None:
+        pytest.skip("ltl-envs (the Craft solvability check) is not installed")
+    out = tmp_path / "craft-fam.parquet"
+    result = CliRunner().invoke(main, ["families", "--domain", "craft", "-o", str(out), "--n",
+                                       "4", "--family", "until", "--family", "existence"])
+    assert result.exit_code == 0, result.output
+    assert "(solvable: 4 of " in result.output
+    corpus = read_corpus(out)
+    assert corpus.domain.name == "craft" and set(corpus.splits) == {"until", "existence"}
+    check = solvability_check("craft")
+    for record in corpus.records():  # each solvable on the maps make would check it on
+        seed = stable_seed(0, record.canonical)
+        assert check(record.formula, horizon=corpus.horizon, n_maps=4, seed=seed), record.canonical
+
+
+def test_craft_families_without_a_solvability_check_is_a_one_line_error(tmp_path, monkeypatch):
+    from ltl_datagen import generate
+
+    monkeypatch.setattr(generate, "solvability_check", lambda domain: None)
+    out = tmp_path / "none.parquet"
+    result = CliRunner().invoke(main, ["families", "--domain", "craft", "-o", str(out)])
+    assert result.exit_code == 1 and "pip install ltl-envs" in result.output
+    assert not out.exists()

@@ -299,7 +299,7 @@ def test_a_craft_make_keeps_only_formulas_the_registered_check_solves(craft_made
     assert c.meta["stats"]["solvability"] == "ltl_envs.solvability:craft_solvable"
     assert _unsolvable_count(c) >= 1  # with seed 1 the check refuses a hard formula of train
     for r in c.records():
-        seed = generate._stable_seed(cfg.seed, r.canonical)
+        seed = generate.stable_seed(cfg.seed, r.canonical)
         assert craft_solvable(r.formula, horizon=15, n_maps=cfg.craft_maps, seed=seed)
 
 

@@ -521,7 +521,7 @@ def test_run_task_applies_the_solvability_check_to_formulas_and_partners(monkeyp
     assert loaded == ["somewhere:check"]
     assert [c[0] for c in calls] == [r["formula"] for r in free]  # each hard formula, once
     assert all(c[1:3] == (SMALL.hardness.horizon, 3) for c in calls)
-    assert all(c[3] == generate._stable_seed(5, c[0]) for c in calls)
+    assert all(c[3] == generate.stable_seed(5, c[0]) for c in calls)
     props = [parse(r["formula"], SYMBOL).propositions() for r in free]
     kept = [r["formula"] for r, p in zip(free, props) if "b" not in p and "e" not in p]
     refused = sum("b" in p and "e" not in p for p in props)

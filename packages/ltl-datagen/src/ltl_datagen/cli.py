@@ -383,26 +383,48 @@ def stats(corpus, probe_formulas, seed, as_json) -> None:
 @main.command()
 @click.option("-o", "--output", type=click.Path(dir_okay=False, path_type=Path),
               default=Path("families.parquet"), show_default=True)
+@click.option("--domain", "domain_name", type=click.Choice(["symbol", "craft"]), default="symbol",
+              show_default=True,
+              help="Propositions to write the formulas over; craft keeps only formulas solvable "
+              "on one of --craft-maps random maps, as make does.")
 @click.option("--n", type=click.IntRange(min=1), default=200, show_default=True,
               help="Formulas per family (fewer where a family has fewer distinct ones).")
 @click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True)
 @click.option("--horizon", type=click.IntRange(1, 31), default=15, show_default=True)
+@click.option("--craft-maps", type=click.IntRange(min=1), default=4, show_default=True,
+              help="Craft: random maps on which a formula must be solvable (one suffices).")
 @click.option("--family", "names", multiple=True,
               help="Only these families (repeatable; default: all of them).")
 @click.option("--force", is_flag=True, help="Overwrite an existing output file.")
-def families(output, n, seed, horizon, names, force) -> None:
-    """Write a Symbol corpus of hand-written formula families, one split per family
-    (LTL2Action's task samplers, Dwyer's patterns), for `ltl-agent eval`."""
+def families(output, domain_name, n, seed, horizon, craft_maps, names, force) -> None:
+    """Write a corpus of hand-written formula families, one split per family (LTL2Action's task
+    samplers, Dwyer's patterns), for `ltl-agent eval`."""
     from .corpus import write_formula_list
-    from .domains import SYMBOL
-    from .families import FAMILIES, family_formulas
+    from .domains import get_domain
+    from .families import FAMILIES, family_formulas, solvable_family_formulas
+    from .generate import solvability_check
 
     _check_output(output, force)
+    domain = get_domain(domain_name)
+    check = solvability_check(domain_name) if domain_name == "craft" else None
+    if domain_name == "craft" and check is None:
+        raise click.ClickException(
+            "Craft families keep only solvable formulas, which needs the Craft solvability "
+            "check of ltl-envs: pip install ltl-envs"
+        )
     chosen = list(names) or list(FAMILIES)
-    splits = {name: _run(family_formulas, name, SYMBOL, n, seed) for name in chosen}
-    _run(write_formula_list, output, splits, SYMBOL, horizon)
+    splits, tried = {}, {}
+    for name in chosen:
+        if check is None:
+            splits[name] = _run(family_formulas, name, domain, n, seed)
+        else:
+            splits[name], tried[name] = _run(
+                solvable_family_formulas, name, domain, n, seed, check, horizon, craft_maps
+            )
+    _run(write_formula_list, output, splits, domain, horizon)
     for name, formulas in splits.items():
-        click.echo(f"{name:<18} {len(formulas):>5}  {FAMILIES[name][1]}")
+        note = f" (solvable: {len(formulas)} of {tried[name]} tried)" if name in tried else ""
+        click.echo(f"{name:<18} {len(formulas):>5}  {FAMILIES[name][1]}{note}")
     click.echo(f"wrote {output}")
 
 

@@ -10,7 +10,9 @@ keeps out of training, so they test something the corpus does not.
 
 Each family is a generator over the domain's propositions (distinct ones within a formula, drawn
 with a seeded generator). ``ltl-datagen families`` writes one split per family into a corpus
-file that ``ltl-agent eval`` evaluates like any other (no training split).
+file that ``ltl-agent eval`` evaluates like any other (no training split). For a domain whose
+episodes happen on maps (Craft), a family keeps only formulas that the domain's solvability check
+(the one ``make`` uses) finds solvable on one of its random maps, as a corpus formula must be.
 """
 
 from __future__ import annotations
@@ -20,7 +22,8 @@ from collections.abc import Callable
 import numpy as np
 
 from .domains import Domain
-from .errors import LtlDatagenError
+from .errors import AutomatonTooLarge, LtlDatagenError
+from .formula import parse
 
 Draw = Callable[[np.random.Generator, list[str]], str]
 
@@ -115,3 +118,39 @@ def family_formulas(name: str, domain: Domain, n: int, seed: int) -> list[str]:
             misses += 1
         seen[text] = None
     return list(seen)
+
+
+#: Candidates drawn per formula wanted when a family is filtered by solvability.
+SOLVABLE_DRAWS = 4
+
+
+def solvable_family_formulas(
+    name: str,
+    domain: Domain,
+    n: int,
+    seed: int,
+    check: Callable[..., bool],
+    horizon: int,
+    n_maps: int = 4,
+) -> tuple[list[str], int]:
+    """The first ``n`` formulas of family ``name`` (in draw order, from up to
+    ``SOLVABLE_DRAWS * n`` distinct ones) that ``check`` finds solvable within ``horizon`` steps
+    on one of ``n_maps`` random maps, seeded per formula exactly as ``make`` seeds them; and how
+    many candidates were checked. A formula whose check passes a memory cap is dropped."""
+    from .generate import stable_seed
+
+    kept: list[str] = []
+    tried = 0
+    for text in family_formulas(name, domain, SOLVABLE_DRAWS * n, seed):
+        if len(kept) == n:
+            break
+        tried += 1
+        f = parse(text, domain)
+        try:
+            ok = check(f, horizon=horizon, n_maps=n_maps,
+                       seed=stable_seed(seed, str(f.canonicalize())))
+        except AutomatonTooLarge:
+            ok = False
+        if ok:
+            kept.append(text)
+    return kept, tried

@@ -85,6 +85,12 @@ def find_solvability(domain: str) -> str | None:
     return None
 
 
+def solvability_check(domain: str) -> Callable[..., bool] | None:
+    """The solvability check registered for ``domain``, loaded (None if no package has one)."""
+    spec = find_solvability(domain)
+    return _load_callable(spec) if spec else None
+
+
 def _load_callable(spec: str) -> Callable[..., bool]:
     module, _, attr = spec.partition(":")
     obj: Any = importlib.import_module(module)
@@ -171,7 +177,7 @@ def run_task(
                 f,
                 horizon=hard.horizon,
                 n_maps=config.craft_maps,
-                seed=_stable_seed(config.seed, str(f)),
+                seed=stable_seed(config.seed, str(f)),
             )
         except AutomatonTooLarge:
             timing["solvability_s"] += time.perf_counter() - start
@@ -257,7 +263,9 @@ def _accepts_any(batch, traces: np.ndarray, domain: Domain, horizon: int) -> np.
     return out
 
 
-def _stable_seed(seed: int, canonical: str) -> int:
+def stable_seed(seed: int, canonical: str) -> int:
+    """The seed of a formula's solvability check (its maps): a function of the run's seed and the
+    canonical formula alone, so a formula gets the same maps in every task and every run."""
     return (seed * 1_000_003 + zlib.crc32(canonical.encode())) % 2**32
 
 
