@@ -6,6 +6,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pyarrow.parquet as pq
@@ -431,3 +432,36 @@ def test_train_per_skeleton_caps_repeated_skeletons_in_train_only(tmp_path):
     assert "train_per_skeleton" not in GenerationConfig(**base).to_dict()
     with pytest.raises(LtlDatagenError, match="train per skeleton must be a non-negative"):
         GenerationConfig(**base, train_per_skeleton=-1)
+
+
+def test_a_test_split_task_reads_its_exclusions_from_a_shared_file_as_it_would_in_memory(
+    tmp_path,
+):
+    """Local worker pools get the training formulas and skeletons through one file per split
+    (read once per worker): a task given the handle excludes exactly what it excludes given the
+    sets, and a file that changed under the run is an error, not a silent miss. The exclusions
+    are the committed default corpus's 10,000 training formulas, which test-1-10 candidates hit."""
+    from ltl_datagen.errors import LtlDatagenError
+
+    corpus = read_corpus(Path(__file__).resolve().parents[2] / "corpora" / "symbol.parquet")
+    train = corpus.split_indices("train")
+    formulas = frozenset(corpus.table["formula"].take(train).to_pylist())
+    skeletons = frozenset(corpus.table["skeleton"].take(train).to_pylist())
+    cfg = GenerationConfig(seed=7, batch_size=4096)
+    index, spec = next((i, s) for i, s in enumerate(cfg.splits()) if s.name == "test-1-10")
+    shared = (generate.share_file(tmp_path, formulas), generate.share_file(tmp_path, skeletons))
+    assert generate.share_file(tmp_path, formulas) == shared[0]  # written once, same handle
+    excluded = "excluded: formula or skeleton in train"
+    for task in range(2):
+        direct = generate.run_task(cfg, spec, index, task, formulas, skeletons)
+        via_file = generate.run_task(cfg, spec, index, task, *shared)
+        assert direct["items"] == via_file["items"]
+        assert direct["stats"].get(excluded) == via_file["stats"].get(excluded)
+    assert direct["stats"][excluded] > 0
+    generate._read_shared.cache_clear()
+    Path(shared[0].path).write_text('["a"]')
+    with pytest.raises(LtlDatagenError, match="changed while the run was using it"):
+        generate.run_task(cfg, spec, index, 0, *shared)
+    generate._read_shared.cache_clear()
+    inline = generate.TaskPool("loky", 1)
+    assert inline.share(None, formulas) is formulas  # inline: the set itself

@@ -36,6 +36,9 @@ class ScriptedPool:
         self.calls: list[tuple] = []
         self.banned: list = []
 
+    def share(self, store, values):
+        return values
+
     def submit(self, fn, config, spec, index, task, exclude, exclude_skeletons, banned):
         assert fn is generate.run_task and index == 1  # the split's index, as _run passes it
         self.calls.append((task, exclude, exclude_skeletons))

@@ -18,13 +18,16 @@ all constant sequences in batched numpy (:mod:`bitparallel`, exact LTLf), and on
 
 from __future__ import annotations
 
+import hashlib
 import importlib.metadata
+import json
 import shutil
 import time
 import zlib
 from collections import Counter, deque
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
+from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
@@ -37,6 +40,7 @@ from .config import GenerationConfig, SplitSpec
 from .corpus import FormulaRecord, dfa_from_row, write_corpus
 from .domains import Domain, get_domain
 from .errors import AutomatonTooLarge, GenerationError, LtlDatagenError, first_line
+from .files import atomic_write_text
 from .formula import Formula
 from .hardness import OVER_CAP, Verdict, cached_rejection, judge, remember_rejection
 from .mutation import find_partner
@@ -116,8 +120,8 @@ def run_task(
     split: SplitSpec,
     split_index: int,
     task: int,
-    exclude: frozenset[str] = frozenset(),
-    exclude_skeletons: frozenset[str] = frozenset(),
+    exclude: frozenset[str] | SharedSet = frozenset(),
+    exclude_skeletons: frozenset[str] | SharedSet = frozenset(),
     banned: np.ndarray | None = None,
 ) -> dict:
     """Generate one task's accepted formulas (pairs for train). Pure function of its inputs.
@@ -131,6 +135,7 @@ def run_task(
     """
     domain = get_domain(config.domain)
     hard = config.hardness
+    exclude, exclude_skeletons = _resolve(exclude), _resolve(exclude_skeletons)
     rng = np.random.default_rng(np.random.SeedSequence(config.seed, spawn_key=(split_index, task)))
     solvable = _load_callable(config.solvability) if config.solvability else None
     stats: Counter[str] = Counter()
@@ -301,11 +306,51 @@ class _Done:
         return False
 
 
+@dataclass(frozen=True)
+class SharedSet:
+    """A set of strings a local process pool's workers read from a file once, instead of
+    unpickling it with every task: a test split's tasks each took the whole training split
+    (10,000 formulas and their skeletons, 0.3 MB pickled, about 3 ms of CPU per task to send and
+    rebuild) for tasks of about 37 ms."""
+
+    path: str
+    digest: str
+
+
+def share_file(folder: Path, values: frozenset[str]) -> SharedSet:
+    """Write ``values`` (sorted, JSON) under ``folder`` once; the handle workers resolve."""
+    text = json.dumps(sorted(values))
+    digest = hashlib.sha256(text.encode()).hexdigest()
+    path = folder / f"shared.{digest[:32]}.json"
+    if not path.exists():
+        atomic_write_text(path, text)
+    return SharedSet(str(path), digest)
+
+
+def _resolve(values: frozenset[str] | SharedSet) -> frozenset[str]:
+    return _read_shared(values.path, values.digest) if isinstance(values, SharedSet) else values
+
+
+@lru_cache(maxsize=4)
+def _read_shared(path: str, digest: str) -> frozenset[str]:
+    text = Path(path).read_text(encoding="utf-8")
+    if hashlib.sha256(text.encode()).hexdigest() != digest:
+        raise LtlDatagenError(f"{path} changed while the run was using it; rerun with --resume")
+    return frozenset(json.loads(text))
+
+
+#: Tasks in flight per worker. Results are consumed in task order, so a worker that has finished
+#: the tasks behind a slow one idles once the window is full: with joblib's 2 per worker, the
+#: test-1-10 split of the default Symbol corpus (5,396 tasks of about 37 ms) kept its 2 workers
+#: busy 82% of its wall time. (The cap lag bounds it as well: at most ``cap_lag + 1`` in flight.)
+WINDOW_PER_WORKER = 8
+
+
 class TaskPool:
     """Where tasks run: inline (one worker), a loky process pool, or a dask cluster.
 
-    Only :meth:`submit` and :attr:`window` (how many tasks to keep in flight: twice the workers,
-    as joblib's ``pre_dispatch``) differ; results are always taken back in task order by
+    Only :meth:`submit` and :attr:`window` (how many tasks to keep in flight:
+    :data:`WINDOW_PER_WORKER` per worker) differ; results are always taken back in task order by
     :func:`_task_stream`, so the corpus does not depend on which pool ran them.
     """
 
@@ -314,12 +359,20 @@ class TaskPool:
         self.executor = None
         self.window = 1
         if client is not None:
-            self.window = 2 * max(1, sum(client.nthreads().values()))
+            self.window = WINDOW_PER_WORKER * max(1, sum(client.nthreads().values()))
         elif backend == "loky" and effective_n_jobs(jobs) > 1:
             from joblib.externals.loky import get_reusable_executor
 
             self.executor = get_reusable_executor(max_workers=effective_n_jobs(jobs))
-            self.window = 2 * effective_n_jobs(jobs)
+            self.window = WINDOW_PER_WORKER * effective_n_jobs(jobs)
+
+    def share(self, store: ShardStore, values: frozenset[str]) -> frozenset[str] | SharedSet:
+        """``values`` as tasks should receive them: through a file in the run's shard folder for
+        a local process pool (read once per worker), as they are inline or on dask (whose
+        workers may not share this machine's files)."""
+        if self.executor is None or not values:
+            return values
+        return share_file(store.root, values)
 
     def submit(self, fn: Callable[..., dict], *args: Any):
         if self.client is not None:
@@ -335,8 +388,8 @@ def _task_stream(
     spec: SplitSpec,
     index: int,
     store: ShardStore,
-    exclude: frozenset[str],
-    exclude_skeletons: frozenset[str],
+    exclude: frozenset[str] | SharedSet,
+    exclude_skeletons: frozenset[str] | SharedSet,
     banned: Callable[[], np.ndarray],
 ) -> Iterator[tuple[dict, bool]]:
     """Task results in task order, ``(result, read_from_a_shard)``.
@@ -399,7 +452,8 @@ def generate_split(
         cap = _probe_cap(config, spec.target)
         no_probes = np.zeros(0, dtype=np.int64)
         stream = _task_stream(
-            pool, config, spec, index, store, train, frozenset(excluded_skeletons),
+            pool, config, spec, index, store, pool.share(store, train),
+            pool.share(store, frozenset(excluded_skeletons)),
             (lambda: no_probes) if cap is None else cap.saturated,
         )
         per_skeleton = config.train_per_skeleton if spec.name == "train" else 0
