@@ -123,3 +123,21 @@ def test_craft_families_without_a_solvability_check_is_a_one_line_error(tmp_path
     result = CliRunner().invoke(main, ["families", "--domain", "craft", "-o", str(out)])
     assert result.exit_code == 1 and "pip install ltl-envs" in result.output
     assert not out.exists()
+
+
+def test_an_unwritable_output_is_a_one_line_error_before_and_at_the_write(tmp_path, monkeypatch):
+    afile = tmp_path / "afile"
+    afile.write_text("not a folder")
+    r = CliRunner().invoke(main, ["families", "-o", str(afile / "f.parquet"), "--n", "2"])
+    assert r.exit_code == 1 and "Error: cannot write" in r.output and "Traceback" not in r.output
+
+    from ltl_datagen import corpus
+
+    def refuse(*args, **kwargs):
+        raise PermissionError(13, "Permission denied")
+
+    monkeypatch.setattr(corpus, "write_corpus", refuse)
+    out = tmp_path / "f.parquet"
+    r = CliRunner().invoke(main, ["families", "-o", str(out), "--n", "2", "--family", "absence"])
+    assert r.exit_code == 1 and f"cannot write {out}: Permission denied" in r.output
+    assert not out.exists()

@@ -322,6 +322,18 @@ def _check_output(output: Path, force: bool) -> None:
         raise click.ClickException(f"{output} exists; pass --force to overwrite it")
 
 
+def _make_output_folder(output: Path) -> None:
+    """Create ``output``'s folder before any work, so that one which cannot be made fails at
+    once rather than after the formulas are drawn and checked (``make`` checks this through its
+    shard folder)."""
+    try:
+        output.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise click.ClickException(
+            f"cannot write {output}: {exc.strerror or exc} ({output.parent})"
+        ) from None
+
+
 def _check_make_options(
     ctx: click.Context, output: Path, domain: str, backend: str, resume: bool, force: bool
 ) -> None:
@@ -405,6 +417,7 @@ def families(output, domain_name, n, seed, horizon, craft_maps, names, force) ->
     from .generate import solvability_check
 
     _check_output(output, force)
+    _make_output_folder(output)
     domain = get_domain(domain_name)
     check = solvability_check(domain_name) if domain_name == "craft" else None
     if domain_name == "craft" and check is None:

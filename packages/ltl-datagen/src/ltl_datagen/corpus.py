@@ -497,7 +497,10 @@ def write_formula_list(
     for split, formulas in splits.items():
         for text in formulas:
             records.append(make_record(text, split, domain, horizon, len(records)))
-    write_corpus(path, records, domain, horizon, params={"source": "formula list"}, stats={})
+    try:
+        write_corpus(path, records, domain, horizon, params={"source": "formula list"}, stats={})
+    except OSError as exc:
+        raise LtlDatagenError(f"cannot write {path}: {exc.strerror or exc}") from None
 
 
 #: Splits whose formulas a training mix may never contain (by formula or operator skeleton).
