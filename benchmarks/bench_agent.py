@@ -22,7 +22,10 @@ once per domain, and the issue's targets (Symbol 60,000, Craft 15,000 env steps/
 most 4,096 envs) are checked.
 
     python benchmarks/bench_agent.py [--symbol CORPUS] [--craft CORPUS]
-        [--num-envs 256,1024,2048,4096] [--threads 1,2]
+        [--num-envs 256,1024,2048,4096] [--threads 1,2] [--default-malloc]
+
+Like training, it makes glibc keep freed memory for reuse (``retain_freed_memory``);
+``--default-malloc`` measures without that.
 
 Without corpora it generates small ones with ltl-datagen into a temporary directory.
 """
@@ -46,7 +49,7 @@ from torch.utils._python_dispatch import TorchDispatchMode
 from torch.utils._pytree import tree_map_only
 from torch.utils.flop_counter import FlopCounterMode, flop_registry
 
-from ltl_agent.config import A2CConfig
+from ltl_agent.config import A2CConfig, retain_freed_memory
 from ltl_agent.envs import make_env
 from ltl_agent.models import EnvSpec, TreeAgent, build_agent
 from ltl_agent.train import rollout_and_loss
@@ -217,12 +220,16 @@ def main() -> None:
     ap.add_argument("--reference-envs", type=int, default=16)
     ap.add_argument("--threads", default="1,2", help="comma-separated torch thread counts")
     ap.add_argument("--domains", default="symbol,craft")
+    ap.add_argument("--default-malloc", action="store_true",
+                    help="leave glibc's malloc as it is (training retains freed memory)")
     args = ap.parse_args()
     sizes = [int(x) for x in args.num_envs.split(",")]
     threads = [int(x) for x in args.threads.split(",")]
-    torch.set_flush_denormal(True)
+    torch.set_flush_denormal(True)  # as training does (A2CConfig.configure_torch)
+    retained = False if args.default_malloc else retain_freed_memory()
     out = {"benchmark": "ltl-agent training throughput", "cpus": os.cpu_count(),
-           "torch": torch.__version__, "python": platform.python_version()}
+           "torch": torch.__version__, "python": platform.python_version(),
+           "malloc_retains_freed_memory": retained}
     with tempfile.TemporaryDirectory() as tmp:
         for domain in args.domains.split(","):
             path = getattr(args, domain) or make_corpus(domain, Path(tmp))

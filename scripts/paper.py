@@ -48,6 +48,9 @@ CORPUS_ARGS: dict[str, list[str]] = {
                     "--allow-constant", "--max-accept-ratio", "1", "--blind-cap", "none"],
     # the paper's Craft size: 4,000 training formulas, 1,000 per test split
     "craft": ["--domain", "craft", "--n", "4000", "--n-test", "1000", "--seed", "0"],
+    # a fresh Craft corpus under the default filters (another seed), to evaluate on: figures that
+    # hold only on the committed test files are not results
+    "craft-fresh7": ["--domain", "craft", "--n", "1000", "--n-test", "250", "--seed", "7"],
 }
 
 
@@ -164,6 +167,13 @@ CRAFT_RUNS = [
         **CRAFT_RECIPE),
     Run("ours-rename-commute-clock-bank4096-val-s3", "craft", "ours", 3, CRAFT_STEPS,
         **CRAFT_RECIPE),
+    # the ablations' second seeds on the recipe, the stronger baseline first
+    Run("no-structure-rename-commute-clock-bank4096-val-s2", "craft", "no-structure", 2,
+        CRAFT_STEPS, **CRAFT_RECIPE),
+    Run("no-language-rename-commute-clock-bank4096-val-s2", "craft", "no-language", 2,
+        CRAFT_STEPS, **CRAFT_RECIPE),
+    Run("no-time-rename-commute-clock-bank4096-val-s2", "craft", "no-time", 2, CRAFT_STEPS,
+        **CRAFT_RECIPE),
     Run("ours-rename-commute-clock-s2", "craft", "ours", 2, CRAFT_STEPS, rename=True,
         commute=True, clock=True),
     Run("no-structure-s1", "craft", "no-structure", 1, CRAFT_STEPS),
@@ -199,6 +209,9 @@ def make_corpus(name: str, jobs: int, dry: bool) -> None:
 
 FAMILIES = CORPORA / "families.parquet"
 FAMILY_ARGS = ["--n", "200", "--seed", "0"]
+#: The same families over Craft's propositions, only the solvable ones (``families --domain craft``)
+CRAFT_FAMILIES = CORPORA / "craft-families.parquet"
+CRAFT_FAMILY_ARGS = ["--domain", "craft", *FAMILY_ARGS]
 
 
 def run_state(run: Run) -> tuple[int, int] | None:
@@ -275,6 +288,9 @@ def evaluations(domain: str, run: Run | None = None) -> list[tuple[str, Path | N
     """(results file, corpus or None for the run's own, extra ``ltl-agent eval`` arguments) of
     each evaluation of a finished run (``run`` None: every kind of evaluation of the domain)."""
     out: list[tuple[str, Path | None, list[str]]] = [("eval.json", None, [])]
+    if domain == "craft":
+        out.append(("families.json", CRAFT_FAMILIES, []))
+        out.append(("eval-fresh7.json", corpus_path("craft-fresh7"), []))
     if domain == "symbol":
         out.append(("families.json", FAMILIES, []))
         if run is None or ((run.rename or run.commute) and run.model != "progression"):
@@ -298,8 +314,13 @@ def main() -> None:
     deadline = None if args.hours is None else time.time() + args.hours * 3600
     for name in dict.fromkeys([*(r.corpus for r in runs), *(r.mix for r in runs if r.mix)]):
         make_corpus(name, -1, args.dry_run)
-    if args.domain == "symbol" and not FAMILIES.exists():
-        cmd = ["ltl-datagen", "families", "-o", str(FAMILIES), *FAMILY_ARGS]
+    if args.domain == "craft":
+        make_corpus("craft-fresh7", -1, args.dry_run)
+    families, family_args = {
+        "symbol": (FAMILIES, FAMILY_ARGS), "craft": (CRAFT_FAMILIES, CRAFT_FAMILY_ARGS)
+    }[args.domain]
+    if not families.exists():
+        cmd = ["ltl-datagen", "families", "-o", str(families), *family_args]
         print("$", " ".join(cmd), flush=True)
         if not args.dry_run:
             subprocess.run(cmd, check=True)

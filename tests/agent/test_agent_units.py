@@ -726,3 +726,40 @@ def test_a_craft_agent_trained_without_lookahead_acts_in_envs_without_it(craft_c
     assert "lookahead" in EnvSpec.from_env(
         make_env(corpus, "train", 1, seed=0, spec=EnvSpec.from_env(
             make_env(corpus, "train", 1, seed=0)))).obs
+
+
+_REFAULTS = """
+import resource, sys, torch
+from ltl_agent.config import retain_freed_memory
+applied = retain_freed_memory() if sys.argv[1] == "retain" else None
+def faults():
+    return resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+def update():  # 160 MB live at once, then all freed: an update's autograd graph
+    live = [torch.empty(1 << 20).fill_(1.0) for _ in range(40)]
+    del live
+update()
+before = faults()
+for _ in range(5):
+    update()
+print(applied, (faults() - before) / 5 / (40 * 1024))
+"""
+
+
+@pytest.mark.skipif(
+    __import__("platform").libc_ver()[0] != "glibc", reason="the setting is glibc's"
+)
+def test_freed_tensor_memory_is_reused_instead_of_faulted_in_again():
+    """After ``retain_freed_memory`` (part of ``configure_torch``) an update that frees 160 MB and
+    allocates it again touches almost no new pages; glibc's default gives most of it back."""
+    import subprocess
+    import sys
+
+    def pages_refaulted(mode: str) -> tuple[str, float]:
+        out = subprocess.run([sys.executable, "-c", _REFAULTS, mode], capture_output=True,
+                             text=True, check=True).stdout.split()
+        return out[0], float(out[1])
+
+    applied, retained = pages_refaulted("retain")
+    assert applied == "True"
+    assert retained < 0.1  # share of the 160 MB's pages faulted in again per update
+    assert pages_refaulted("default")[1] > 4 * retained  # what the setting changes

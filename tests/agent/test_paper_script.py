@@ -105,5 +105,7 @@ def test_runs_trained_on_views_are_also_evaluated_on_a_view_ensemble(paper):
     views = f"eval-views{paper.VIEWS}.json"
     assert names(plain) == names(progression) == ["eval.json", "families.json"]
     assert names(headline) == ["eval.json", "families.json", views]
-    assert [e[0] for e in paper.evaluations("craft", headline)] == ["eval.json"]
+    craft = paper.evaluations("craft", headline)
+    assert [e[0] for e in craft] == ["eval.json", "families.json", "eval-fresh7.json"]
+    assert [e[1] for e in craft[1:]] == [paper.CRAFT_FAMILIES, paper.corpus_path("craft-fresh7")]
     assert paper.eval_jobs(headline, "symbol") == []  # nothing to evaluate before training

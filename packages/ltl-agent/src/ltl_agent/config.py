@@ -202,7 +202,7 @@ class A2CConfig:
         elif self.num_envs < 1024:
             torch.set_num_threads(1)
         torch.set_flush_denormal(True)  # saturated gates make denormals, which are ~100x slower
-
+        retain_freed_memory()
     @property
     def updates(self) -> int:
         """Number of gradient updates that ``total_env_steps`` buys."""
@@ -248,3 +248,33 @@ def field_help() -> dict[str, str]:
         ):
             out[prev.target.id] = " ".join(node.value.value.split())  # type: ignore[attr-defined]
     return out
+
+
+#: glibc's ``mallopt`` parameters (malloc.h) and the values :func:`retain_freed_memory` sets.
+_M_TRIM_THRESHOLD, _M_TOP_PAD, _M_MMAP_THRESHOLD = -1, -2, -3
+_RETAIN = ((_M_MMAP_THRESHOLD, 32 << 20), (_M_TRIM_THRESHOLD, 2**31 - 1), (_M_TOP_PAD, 256 << 20))
+
+
+def retain_freed_memory() -> bool:
+    """Make glibc's malloc keep freed memory for reuse instead of returning it to the kernel.
+
+    Every step of an update allocates and frees the same large tensors. By default glibc serves
+    blocks above its mmap threshold with fresh pages and gives the top of its heap back once 128
+    KB are free, so the next step's tensors fault every page in again, zero-filled by the kernel:
+    at 4,096 Symbol envs that was about 450,000 page faults per update and a sixth of its CPU time
+    (``sys``), the cost PyTorch's CPU tuning guides avoid by preloading jemalloc or tcmalloc.
+    These settings (blocks up to 32 MB, glibc's maximum, from the heap; the heap never trimmed
+    below 2 GB free) do the same without a preload. The process keeps its peak memory until it
+    exits. Returns whether they were applied: False off glibc (macOS, musl), where nothing
+    changes.
+    """
+    import ctypes
+    import platform
+
+    if platform.system() != "Linux" or platform.libc_ver()[0] != "glibc":
+        return False
+    try:
+        libc = ctypes.CDLL("libc.so.6")
+    except OSError:
+        return False
+    return all(libc.mallopt(param, value) == 1 for param, value in _RETAIN)
