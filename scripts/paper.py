@@ -6,8 +6,9 @@ Re-running continues where it stopped: a corpus whose shards exist is resumed (`
 --resume``), a run with a checkpoint is resumed (``ltl-agent train --resume``), a finished run is
 evaluated, in its slot as soon as its training ends, on every formula of every test split once
 (``eval.json`` next to its checkpoint; Craft
-with several evaluation seeds, each on its own novel maps) and, for Symbol, on the hand-written
-formula families (``families.json``, from ``ltl-datagen families``). Runs
+with several evaluation seeds, each on its own novel maps), on the hand-written formula families
+(``families.json``, from ``ltl-datagen families``; Craft's solvable ones) and, for Craft, on a
+fresh corpus of another seed (``eval-fresh7.json``). Runs
 go two at a time with one torch thread each (what two cores do best); ``--hours`` stops the
 trainings at a deadline with the same effect as Ctrl-C (each finishes its update and checkpoints),
 so a time-boxed session leaves every run resumable; so does ``kill -TERM`` of this script (it
