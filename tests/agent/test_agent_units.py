@@ -6,6 +6,9 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import platform
+import subprocess
+import sys
 from types import SimpleNamespace
 
 import numpy as np
@@ -466,8 +469,6 @@ def test_tensorboard_gets_every_finite_numeric_column_at_the_env_step(tmp_path, 
 
 
 def test_the_tensorboard_writer_starts_afresh_or_is_absent(tmp_path, monkeypatch):
-    import sys
-
     from ltl_agent.metrics import _tensorboard_writer
 
     (tmp_path / "events.out.tfevents.1.host").write_text("old")
@@ -745,15 +746,10 @@ print(applied, (faults() - before) / 5 / (40 * 1024))
 """
 
 
-@pytest.mark.skipif(
-    __import__("platform").libc_ver()[0] != "glibc", reason="the setting is glibc's"
-)
+@pytest.mark.skipif(platform.libc_ver()[0] != "glibc", reason="the setting is glibc's")
 def test_freed_tensor_memory_is_reused_instead_of_faulted_in_again():
     """After ``retain_freed_memory`` (part of ``configure_torch``) an update that frees 160 MB and
     allocates it again touches almost no new pages; glibc's default gives most of it back."""
-    import subprocess
-    import sys
-
     def pages_refaulted(mode: str) -> tuple[str, float]:
         out = subprocess.run([sys.executable, "-c", _REFAULTS, mode], capture_output=True,
                              text=True, check=True).stdout.split()

@@ -203,6 +203,7 @@ class A2CConfig:
             torch.set_num_threads(1)
         torch.set_flush_denormal(True)  # saturated gates make denormals, which are ~100x slower
         retain_freed_memory()
+
     @property
     def updates(self) -> int:
         """Number of gradient updates that ``total_env_steps`` buys."""
@@ -271,7 +272,7 @@ def retain_freed_memory() -> bool:
     import ctypes
     import platform
 
-    if platform.system() != "Linux" or platform.libc_ver()[0] != "glibc":
+    if platform.libc_ver()[0] != "glibc":
         return False
     try:
         libc = ctypes.CDLL("libc.so.6")
