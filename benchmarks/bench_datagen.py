@@ -58,10 +58,14 @@ def main() -> None:
 
     sampler = threading.Thread(target=sample, daemon=True)
     sampler.start()
-    cap = {"auto": DEFAULT_BLIND_CAP[args.domain], "none": None}.get(args.blind_cap)
+    # "auto" is the domain's default, which is None (no cap) for Craft
+    if args.blind_cap == "auto":
+        cap = DEFAULT_BLIND_CAP[args.domain]
+    else:
+        cap = None if args.blind_cap == "none" else float(args.blind_cap)
     cfg = GenerationConfig(
         domain=args.domain, n_train=args.n, n_test=args.n_test, seed=args.seed,
-        blind_cap=float(args.blind_cap) if cap is None and args.blind_cap != "none" else cap,
+        blind_cap=cap,
         solvability=find_solvability(args.domain) if args.domain == "craft" else None,
     )
     with tempfile.TemporaryDirectory() as tmp:

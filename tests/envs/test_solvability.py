@@ -97,3 +97,22 @@ def test_search_cap_holds_at_its_boundary(monkeypatch):
     assert exc.value.size == largest and exc.value.cap == largest - 1
     assert exc.value.what == "search layer (map, world, DFA state) states"
     assert exc.value.formula == "the formula"
+
+
+def test_closer_until_only_weakens_so_a_plan_as_written_is_a_plan_for_the_transform():
+    """The check's shortcut: a formula solvable as written is solvable after closer-until (a
+    positive p becomes closer_p U p, which p implies). Both answers, full DFAs, on random maps."""
+    from ltl_datagen.automaton import compile_formula
+    from ltl_envs.craft.env import craft_propositions
+
+    both = written_only = 0
+    for k, f in enumerate(_craft_formulas(60, (3, 12), seed=4, hard_only=True)):
+        core = f.to_core()
+        maps = candidate_maps(2, seed=k)
+        as_written = planner.solvable(maps, compile_formula(core, craft_propositions(core)), 15)
+        transformed = planner.solvable(maps, compile_craft(closer_until(core)), 15)
+        assert transformed or not as_written, f
+        both += as_written
+        written_only += transformed and not as_written
+    # the shortcut answers some formulas, and the transform solves some it cannot
+    assert both > 5 and written_only > 5

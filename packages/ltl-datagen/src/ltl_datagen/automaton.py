@@ -88,12 +88,7 @@ class DFA:
     # ------------------------------------------------------------------ valuations
     def gather_bits(self, alphabet: Sequence[str]) -> np.ndarray:
         """For each local proposition, its bit position in valuations over ``alphabet``."""
-        missing = [p for p in self.propositions if p not in alphabet]
-        if missing:
-            raise LtlDatagenError(
-                f"propositions {missing} are not in the alphabet {list(alphabet)}"
-            )
-        return np.array([list(alphabet).index(p) for p in self.propositions], dtype=np.int64)
+        return gather_bits(self.propositions, alphabet)
 
     def local_valuations(
         self, valuations: np.ndarray, alphabet: Sequence[str] | Domain
@@ -129,6 +124,14 @@ class DFA:
         for valuation in trace:
             state = int(self.table[state, self.encode(valuation)])
         return bool(self.accepting[state])
+
+
+def gather_bits(propositions: Sequence[str], alphabet: Sequence[str]) -> np.ndarray:
+    """For each of ``propositions``, its bit position in valuations over ``alphabet``."""
+    missing = [p for p in propositions if p not in alphabet]
+    if missing:
+        raise LtlDatagenError(f"propositions {missing} are not in the alphabet {list(alphabet)}")
+    return np.array([list(alphabet).index(p) for p in propositions], dtype=np.int64)
 
 
 def _dead_states(table: np.ndarray, accepting: np.ndarray) -> np.ndarray:
@@ -342,6 +345,52 @@ def _valuation_bits(m: int) -> np.ndarray:
     return bits
 
 
+def _buchi(f_spot, propositions: tuple[str, ...]):
+    """``(aut, alive_var, var_to_bit)``: the state-based Büchi automaton of ``f_spot``'s LTLf
+    encoding (see :func:`_spot_to_dfa`), the BDD variable of ``alive`` and each variable's bit in
+    a valuation (propositions ``0..m-1``, ``alive`` = ``m``); ``aut`` is None for no finite word
+    at all."""
+    import spot
+
+    alive = "alive"
+    while alive in propositions:
+        alive = "_" + alive
+    aut = spot.translate(spot.from_ltlf(f_spot, alive), "buchi", "sbacc", "low")
+    if aut.is_empty():
+        return None, -1, {}
+    m = len(propositions)
+    var_to_bit, alive_var = {}, -1
+    for a in aut.ap():
+        name = a.ap_name()
+        if name == alive:
+            alive_var = aut.register_ap(a)
+            var_to_bit[alive_var] = m
+        elif name in propositions:
+            var_to_bit[aut.register_ap(a)] = propositions.index(name)
+        else:
+            raise LtlDatagenError(f"automaton proposition {name!r} is not among {propositions}")
+    n = aut.num_states()
+    if n > MAX_NBA_STATES:
+        raise AutomatonTooLarge(str(f_spot), "Büchi automaton states", n, MAX_NBA_STATES)
+    return aut, alive_var, var_to_bit
+
+
+def _end_accepting(aut, after_end: np.ndarray) -> np.ndarray:
+    """The states that accept the end of the word: reading only ``!alive`` letters
+    (``after_end[s, d]``: an edge ``s -> d`` allows one), they reach an accepting state lying on
+    a ``!alive`` cycle."""
+    n = aut.num_states()
+    buchi = np.array([aut.state_is_accepting(s) for s in range(n)], dtype=bool)
+    reach = after_end.copy()  # reach[s, d]: d reachable from s by >= 1 post-end steps
+    while True:
+        grown = reach | ((reach.astype(np.float32) @ reach.astype(np.float32)) > 0)
+        if np.array_equal(grown, reach):
+            break
+        reach = grown
+    lasso = buchi & np.diagonal(reach)
+    return lasso | (reach[:, lasso].any(axis=1) if lasso.any() else False)
+
+
 def _spot_to_dfa(f_spot, propositions: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray]:
     """Minimal complete DFA of ``f_spot`` over ``propositions``.
 
@@ -352,33 +401,16 @@ def _spot_to_dfa(f_spot, propositions: tuple[str, ...]) -> tuple[np.ndarray, np.
     (``spot.to_finite`` of Spot 2.13 drops acceptance on some automata, e.g. for
     ``X !F(!b | d | X d)``; our construction is checked against an independent evaluator and MONA.)
     """
-    import spot
-
-    alive = "alive"
-    while alive in propositions:
-        alive = "_" + alive
-    aut = spot.translate(spot.from_ltlf(f_spot, alive), "buchi", "sbacc", "low")
+    aut, _, var_to_bit = _buchi(f_spot, propositions)
     m = len(propositions)
     width = 1 << m
-    if aut.is_empty():
+    if aut is None:
         # No finite word at all: the one-state rejecting DFA. Most random formulas that reach
         # Spot in corpus generation are unsatisfiable; this skips their edge tables.
         return np.zeros((1, width), dtype=np.int64), np.zeros(1, dtype=bool)
     n = aut.num_states()
-    # Valuation bits 0..m-1 are the propositions, bit m is alive.
-    bits = _valuation_bits(m)
-    var_to_bit = {}
-    for a in aut.ap():
-        name = a.ap_name()
-        if name == alive:
-            var_to_bit[aut.register_ap(a)] = m
-        elif name in propositions:
-            var_to_bit[aut.register_ap(a)] = propositions.index(name)
-        else:
-            raise LtlDatagenError(f"automaton proposition {name!r} is not among {propositions}")
+    bits = _valuation_bits(m)  # valuation bits 0..m-1 are the propositions, bit m is alive
     formula_text = str(f_spot)
-    if n > MAX_NBA_STATES:
-        raise AutomatonTooLarge(formula_text, "Büchi automaton states", n, MAX_NBA_STATES)
     after_end = np.zeros((n, n), dtype=bool)  # edges usable once the word has ended (!alive)
     memo: dict = {}
     edges: list[tuple[int, int, np.ndarray]] = []  # (source, target, valuations while alive)
@@ -393,15 +425,7 @@ def _spot_to_dfa(f_spot, propositions: tuple[str, ...]) -> tuple[np.ndarray, np.
             if mask[:width].any():
                 after_end[s, e.dst] = True
     letter_of, first = _letters([m for _, _, m in edges], width)
-    buchi = np.array([aut.state_is_accepting(s) for s in range(n)], dtype=bool)
-    reach = after_end.copy()  # reach[s, d]: d reachable from s by >= 1 post-end steps
-    while True:
-        grown = reach | ((reach.astype(np.float32) @ reach.astype(np.float32)) > 0)
-        if np.array_equal(grown, reach):
-            break
-        reach = grown
-    lasso = buchi & np.diagonal(reach)
-    acc_states = lasso | (reach[:, lasso].any(axis=1) if lasso.any() else False)
+    acc_states = _end_accepting(aut, after_end)
     # Subset construction over letters (the NFA is usually deterministic already); the empty
     # set is the rejecting sink.
     init = aut.get_init_state_number()

@@ -67,13 +67,18 @@ from .render import Scene, draw
 N_CHANNELS = 11
 
 
+def craft_propositions(transformed: Formula) -> tuple[str, ...]:
+    """A closer-until formula's propositions in ``ALPHABET`` order: its DFA's valuation bits."""
+    used = transformed.propositions()
+    return tuple(p for p in W.ALPHABET if p in used)
+
+
 def compile_craft(transformed: Formula, *, disk_cache: bool = False) -> DFA:
     """The DFA of a closer-until formula, over its propositions in ``ALPHABET`` order.
 
     ``disk_cache``: through :mod:`ltl_datagen.dfa_cache` (the environments do; corpus generation,
     which checks many formulas it then rejects, does not)."""
-    used = transformed.propositions()
-    props = tuple(p for p in W.ALPHABET if p in used)
+    props = craft_propositions(transformed)
     if disk_cache:
         return compile_cached(transformed, props)
     return compile_formula(transformed, props)

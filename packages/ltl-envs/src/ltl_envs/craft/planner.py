@@ -28,6 +28,7 @@ import numpy as np
 
 from ltl_datagen.automaton import DFA
 from ltl_datagen.errors import AutomatonTooLarge
+from ltl_datagen.lazy_dfa import DEAD, LazyDFA
 
 from . import world as W
 
@@ -196,8 +197,33 @@ def _expand(
     return nxt.reshape(-1, 5), local.reshape(-1, 5)
 
 
+class _Table:
+    """A complete DFA in :class:`~ltl_datagen.lazy_dfa.LazyDFA`'s interface (dead states read
+    as ``DEAD``), so that one search serves both."""
+
+    def __init__(self, dfa: DFA) -> None:
+        self.dfa = dfa
+        self.initial = DEAD if dfa.dead[0] else 0
+        self._next = np.where(dfa.dead[dfa.table], DEAD, dfa.table).astype(np.int64)
+        n_q = dfa.n_states
+        self._sink = dfa.accepting & (dfa.table == np.arange(n_q)[:, None]).all(axis=1)
+
+    def gather_bits(self, alphabet: Sequence[str]) -> np.ndarray:
+        return self.dfa.gather_bits(alphabet)
+
+    def step(self, q: np.ndarray, letters: np.ndarray) -> np.ndarray:
+        return self._next[q, letters]
+
+    def accepting(self, q: np.ndarray) -> np.ndarray:
+        return self.dfa.accepting[q]
+
+    def sink(self, q: np.ndarray) -> np.ndarray:
+        return self._sink[q]
+
+
 def solvable(
-    maps: Sequence[W.CraftMap], dfa: DFA, horizon: int, *, formula: str = "the formula"
+    maps: Sequence[W.CraftMap], dfa: DFA | LazyDFA, horizon: int, *,
+    formula: str = "the formula",
 ) -> bool:
     """Whether some map of ``maps`` has a plan of ``horizon`` steps the DFA accepts: exactly
     ``any(solve(m, dfa, horizon) is not None for m in maps)``, decided for a yes/no only.
@@ -209,19 +235,22 @@ def solvable(
     layer as in :func:`solve_graph`; a world state is stepped only when the search first reaches
     it alive, and the search stops as soon as the answer is known: no live state left (no), or
     an accepting state that every valuation keeps (yes: every state before the horizon has
-    successors, and that DFA state stays accepting). Raises
+    successors, and that DFA state stays accepting).
+
+    ``dfa`` may be a :class:`~ltl_datagen.lazy_dfa.LazyDFA`, which builds only the DFA states
+    and letters the search reads (what the corpus generator passes: the whole DFA of a Craft
+    closer-until formula costs 40x this search); the answer is the same. Raises
     :class:`~ltl_datagen.errors.AutomatonTooLarge` past :data:`MAX_SEARCH_STATES` (naming
-    ``formula``).
+    ``formula``), or when a lazy DFA grows past its state cap.
     """
-    if dfa.dead[0]:
+    auto = _Table(dfa) if isinstance(dfa, DFA) else dfa
+    if auto.initial == DEAD:
         return False
     n_maps = len(maps)
     objects = np.stack([m.objects for m in maps])
-    gather = dfa.gather_bits(W.ALPHABET)
-    table = dfa.table
-    n_q = dfa.n_states
-    alive = ~dfa.dead
-    sink = dfa.accepting & (table == np.arange(n_q)[:, None]).all(axis=1)
+    gather = auto.gather_bits(W.ALPHABET)
+    # (world, DFA state) keys: DFA states below the lazy DFA's cap (a complete DFA: its size)
+    stride = dfa.n_states if isinstance(dfa, DFA) else dfa.max_states
     succ = np.zeros((n_maps * W.N_WORLD_IDS, 5), dtype=np.int64)
     local = np.zeros((n_maps * W.N_WORLD_IDS, 5), dtype=np.int64)
     known = np.zeros(n_maps * W.N_WORLD_IDS, dtype=bool)
@@ -229,25 +258,25 @@ def solvable(
                          np.array([m.direction for m in maps]),
                          np.zeros((n_maps, W.N_RESOURCES), dtype=np.int64))
     w = np.arange(n_maps) * W.N_WORLD_IDS + start.world_id()
-    q = np.zeros(n_maps, dtype=np.int64)
+    q = np.full(n_maps, auto.initial, dtype=np.int64)
     for _ in range(horizon):
-        if sink[q].any():
+        if auto.sink(q).any():
             return True
         todo = np.unique(w[~known[w]])
         if todo.size:
             succ[todo], local[todo] = _expand(objects, todo, gather)
             known[todo] = True
         nw = succ[w].reshape(-1)
-        nq = table[np.repeat(q, 5), local[w].reshape(-1)].astype(np.int64)
-        keep = alive[nq]
-        key = np.unique(nw[keep] * n_q + nq[keep])
+        nq = auto.step(np.repeat(q, 5), local[w].reshape(-1))
+        keep = nq != DEAD
+        key = np.unique(nw[keep] * stride + nq[keep])
         if key.size == 0:
             return False
         if key.size > MAX_SEARCH_STATES:
             raise AutomatonTooLarge(formula, "search layer (map, world, DFA state) states",
                                     int(key.size), MAX_SEARCH_STATES)
-        w, q = np.divmod(key, n_q)
-    return bool(dfa.accepting[q].any())
+        w, q = np.divmod(key, stride)
+    return bool(auto.accepting(q).any())
 
 
 def solve(world_map: W.CraftMap, dfa: DFA, horizon: int) -> Solution | None:
