@@ -175,14 +175,6 @@ CRAFT_RUNS = [
         CRAFT_STEPS, **CRAFT_RECIPE),
     Run("no-time-rename-commute-clock-bank4096-val-s2", "craft", "no-time", 2, CRAFT_STEPS,
         **CRAFT_RECIPE),
-    # a screen of the learning signal on the cheaper tree (no-time trains at about 5,000 env
-    # steps/s, ours 2,300, and scored level with ours on the recipe): train success on the
-    # train split is still rising at 20M (0.49-0.50 over the last updates), so optimisation, not
-    # generalisation, bounds it. Entropy 0.01 instead of the paper's 0.1 (the formula-id probe
-    # gained 0.41 -> 0.52 on F p), against no-time-...-val-s1 at equal env steps
-    Run("no-time-rename-commute-clock-bank4096-val-ent001-s1", "craft", "no-time", 1,
-        CRAFT_STEPS, rename=True, commute=True, clock=True,
-        settings=(*CRAFT_RECIPE["settings"], "entropy_coef=0.01")),
     Run("ours-rename-commute-clock-s2", "craft", "ours", 2, CRAFT_STEPS, rename=True,
         commute=True, clock=True),
     Run("no-structure-s1", "craft", "no-structure", 1, CRAFT_STEPS),

@@ -116,3 +116,19 @@ def test_closer_until_only_weakens_so_a_plan_as_written_is_a_plan_for_the_transf
         written_only += transformed and not as_written
     # the shortcut answers some formulas, and the transform solves some it cannot
     assert both > 5 and written_only > 5
+
+
+def test_a_solvable_formula_whose_whole_dfa_is_over_the_cap_is_refused(monkeypatch):
+    """The search reads a lazy DFA, but the environments run the whole one: a formula the search
+    solves is refused when its whole DFA cannot be built, not let into a corpus."""
+    from ltl_datagen import automaton
+
+    text = "F (gold & F workbench)"
+    assert craft_solvable(text, horizon=15, n_maps=4, seed=0)
+    automaton._compile_cached.cache_clear()
+    monkeypatch.setattr(automaton, "MAX_DFA_SUBSETS", 2)
+    try:
+        with pytest.raises(AutomatonTooLarge, match="subset-construction states"):
+            craft_solvable(text, horizon=15, n_maps=4, seed=0)
+    finally:
+        automaton._compile_cached.cache_clear()

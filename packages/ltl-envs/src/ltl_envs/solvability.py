@@ -10,7 +10,9 @@ yes/no, which decides exactly what ``planner.solve(map, dfa, horizon) is not Non
 decided (a test checks it on random formulas). Its automaton is a
 :class:`~ltl_datagen.lazy_dfa.LazyDFA`, which builds only the DFA states and letters the search
 reads: the whole minimal DFA of a test-16-20 closer-until formula took 0.39 s on average, the
-search 10 ms.
+search 10 ms, and most candidates that reach the check are unsolvable. A formula that passes
+still has its whole DFA built, since the environments run it: a formula whose DFA is over the
+caps of :mod:`ltl_datagen.automaton` never enters a corpus.
 
 A formula whose search would pass the memory cap :data:`~ltl_envs.craft.planner.MAX_SEARCH_STATES`
 raises :class:`~ltl_datagen.errors.AutomatonTooLarge` from here, for the generator to count under
@@ -31,7 +33,7 @@ from . import rng
 from .craft import planner
 from .craft import world as W
 from .craft.closer import closer_until
-from .craft.env import craft_propositions
+from .craft.env import compile_craft, craft_propositions
 
 
 def candidate_maps(n_maps: int, seed: int) -> list[W.CraftMap]:
@@ -48,22 +50,28 @@ def craft_solvable(formula: Formula | str, *, horizon: int, n_maps: int, seed: i
     steps.
 
     Raises :class:`~ltl_datagen.errors.AutomatonTooLarge` when the search is over its memory
-    cap (see the module docstring).
+    cap, or when a solvable formula's whole DFA is over the automaton caps (see the module
+    docstring).
     """
     f = parse(formula, CRAFT) if isinstance(formula, str) else formula
     # closer-until needs operands of one polarity (-> <-> xor R W M X[!] have none as typed);
     # a formula already in core operators is returned as is
     core = f.to_core()
+    transformed = closer_until(core)
     maps = candidate_maps(n_maps, seed)
     # closer-until only weakens a formula (a positive p becomes closer_p U p, which p implies), so
     # a plan for the formula as written is one for its transform: the written formula's small DFA
-    # (the one the hardness filter built) answers yes for most solvable formulas, without the
-    # transform's automaton; no, or a search over its cap, leaves the answer to the transform
+    # (the one the hardness filter built) answers yes for many solvable formulas without the
+    # search over the transform; no, or a search over its cap, leaves the answer to the transform
     try:
-        if planner.solvable(maps, compile_formula(core, craft_propositions(core)), horizon):
-            return True
+        solved = planner.solvable(maps, compile_formula(core, craft_propositions(core)), horizon)
     except AutomatonTooLarge:
-        pass
-    transformed = closer_until(core)
-    dfa = LazyDFA(transformed, craft_propositions(transformed))
-    return planner.solvable(maps, dfa, horizon, formula=str(f))
+        solved = False
+    if not solved:
+        lazy = LazyDFA(transformed, craft_propositions(transformed))
+        solved = planner.solvable(maps, lazy, horizon, formula=str(f))
+    if solved:
+        # the environments run the transform's whole DFA: a formula enters a corpus only if that
+        # builds within the caps (AutomatonTooLarge, counted as over the cap, otherwise)
+        compile_craft(transformed)
+    return solved
