@@ -47,6 +47,12 @@ CORPUS_ARGS: dict[str, list[str]] = {
     # is right, and fails G !d, F a & G !d, ... for it
     "symbol-easy": ["--domain", "symbol", "--n", "2500", "--n-test", "1", "--seed", "1",
                     "--allow-constant", "--max-accept-ratio", "1", "--blind-cap", "none"],
+    # the same for Craft (solvable ones): the hardness filter keeps every formula a constant
+    # sequence satisfies out of Craft's corpus too, so ours never trains on F gold or
+    # F (gold & F workbench) alone (families: existence 0.26, sequence 0.007), though in Craft a
+    # robot cannot hold a valuation still: those are errands it has to learn to run
+    "craft-easy": ["--domain", "craft", "--n", "1000", "--n-test", "1", "--seed", "1",
+                   "--allow-constant", "--max-accept-ratio", "1"],
     # the paper's Craft size: 4,000 training formulas, 1,000 per test split
     "craft": ["--domain", "craft", "--n", "4000", "--n-test", "1000", "--seed", "0"],
     # a fresh Craft corpus under the default filters (another seed), to evaluate on: figures that
@@ -175,6 +181,10 @@ CRAFT_RUNS = [
         CRAFT_STEPS, **CRAFT_RECIPE),
     Run("no-time-rename-commute-clock-bank4096-val-s2", "craft", "no-time", 2, CRAFT_STEPS,
         **CRAFT_RECIPE),
+    # the recipe with craft-easy's 1,000 formulas in training (20%, as symbol-easy's share), against
+    # ours-...-val-s1 at equal env steps
+    Run("ours-rename-commute-clock-bank4096-val-mix-s1", "craft", "ours", 1, CRAFT_STEPS,
+        mix="craft-easy", **CRAFT_RECIPE),
     Run("ours-rename-commute-clock-s2", "craft", "ours", 2, CRAFT_STEPS, rename=True,
         commute=True, clock=True),
     Run("no-structure-s1", "craft", "no-structure", 1, CRAFT_STEPS),
