@@ -531,12 +531,17 @@ def compile_formula(formula: Formula | str, propositions: Sequence[str] | None =
     """
     f = parse(formula) if isinstance(formula, str) else formula
     props = tuple(sorted(f.propositions())) if propositions is None else tuple(propositions)
+    check_propositions(f, props)
+    return _compile_cached(str(f), props)
+
+
+def check_propositions(f: Formula, props: tuple[str, ...]) -> None:
+    """Raise unless ``props`` can be a DFA of ``f``'s valuation bits: each once, all of its."""
     missing = f.propositions() - set(props)
     if missing:
         raise LtlDatagenError(f"formula {str(f)!r} names {sorted(missing)} outside {list(props)}")
     if len(set(props)) != len(props):
         raise LtlDatagenError(f"duplicate propositions in {list(props)}")
-    return _compile_cached(str(f), props)
 
 
 @lru_cache(maxsize=65536)

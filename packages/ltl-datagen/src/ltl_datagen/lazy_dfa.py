@@ -27,9 +27,10 @@ from .automaton import (
     _buchi,
     _end_accepting,
     _eval_bdd,
+    check_propositions,
     gather_bits,
 )
-from .errors import AutomatonTooLarge, LtlDatagenError
+from .errors import AutomatonTooLarge
 from .formula import Formula, parse
 
 #: What :meth:`LazyDFA.step` returns for the dead state (the empty set of Büchi states).
@@ -53,11 +54,7 @@ class LazyDFA:
 
         f = parse(formula) if isinstance(formula, str) else formula
         props = tuple(propositions)
-        missing = f.propositions() - set(props)
-        if missing:
-            raise LtlDatagenError(
-                f"formula {str(f)!r} names {sorted(missing)} outside {list(props)}"
-            )
+        check_propositions(f, props)
         self.propositions = props
         self.formula_text = str(f)
         self.max_states = max_states
@@ -69,7 +66,6 @@ class LazyDFA:
         self._ids: dict[int, int] = {}
         self._memo: dict[int, int] = {}
         self._letters: dict[int, list[int]] = {}
-        self._bdd_memo: dict = {}
         if aut is None:
             self._aut = None
             return

@@ -204,6 +204,7 @@ class _Table:
     def __init__(self, dfa: DFA) -> None:
         self.dfa = dfa
         self.initial = DEAD if dfa.dead[0] else 0
+        self.max_states = dfa.n_states
         self._next = np.where(dfa.dead[dfa.table], DEAD, dfa.table).astype(np.int64)
         n_q = dfa.n_states
         self._sink = dfa.accepting & (dfa.table == np.arange(n_q)[:, None]).all(axis=1)
@@ -249,8 +250,8 @@ def solvable(
     n_maps = len(maps)
     objects = np.stack([m.objects for m in maps])
     gather = auto.gather_bits(W.ALPHABET)
-    # (world, DFA state) keys: DFA states below the lazy DFA's cap (a complete DFA: its size)
-    stride = dfa.n_states if isinstance(dfa, DFA) else dfa.max_states
+    # (world, DFA state) keys: every DFA state is below max_states
+    stride = auto.max_states
     succ = np.zeros((n_maps * W.N_WORLD_IDS, 5), dtype=np.int64)
     local = np.zeros((n_maps * W.N_WORLD_IDS, 5), dtype=np.int64)
     known = np.zeros(n_maps * W.N_WORLD_IDS, dtype=bool)
