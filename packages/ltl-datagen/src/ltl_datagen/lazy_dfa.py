@@ -4,7 +4,8 @@
 formula's propositions, every subset of Büchi states, then minimisation. A search that reads a few
 dozen valuations does not need that, and for Craft's closer-until formulas (up to 18 propositions,
 hundreds of letters, thousands of subsets) the whole DFA was almost all of the Craft solvability
-check: 0.39 s a formula on test-16-20 against 10 ms for the search itself.
+check: 0.39 s a formula on 150 test-16-20 corpus formulas (under cProfile), against 10 ms for
+the search itself.
 
 :class:`LazyDFA` reads the same finite-word automaton off Spot's Büchi automaton as
 ``compile_formula`` (``automaton._buchi``, ``automaton._end_accepting``), drops the Büchi states

@@ -9,10 +9,10 @@ The search is :func:`~ltl_envs.craft.planner.solvable`: one forward search over 
 yes/no, which decides exactly what ``planner.solve(map, dfa, horizon) is not None`` on each map
 decided (a test checks it on random formulas). Its automaton is a
 :class:`~ltl_datagen.lazy_dfa.LazyDFA`, which builds only the DFA states and letters the search
-reads: the whole minimal DFA of a test-16-20 closer-until formula took 0.39 s on average, the
-search 10 ms, and most candidates that reach the check are unsolvable. A formula that passes
-still has its whole DFA built, since the environments run it: a formula whose DFA is over the
-caps of :mod:`ltl_datagen.automaton` never enters a corpus.
+reads: the whole minimal DFA of a test-16-20 closer-until formula took 0.39 s on average (150
+corpus formulas, under cProfile), the search 10 ms, and most candidates that reach the check
+are unsolvable. A formula that passes still has its whole DFA built, since the environments run
+it: a formula whose DFA is over the caps of :mod:`ltl_datagen.automaton` never enters a corpus.
 
 A formula whose search would pass the memory cap :data:`~ltl_envs.craft.planner.MAX_SEARCH_STATES`
 raises :class:`~ltl_datagen.errors.AutomatonTooLarge` from here, for the generator to count under
