@@ -73,3 +73,31 @@ def test_errors_name_the_problem_exactly():
         count_table(dfa, 3, 1)
     with pytest.raises(ValueError, match=r"^the formula accepts no trace of this length$"):
         sample_accepted(compile_formula(parse("a & !a")), 5, SYMBOL, 3, seed=0)
+
+
+def _reference_letters(dfa, horizon: int, n: int, seed: int) -> np.ndarray:
+    """The local valuations sample_accepted draws, written with ``random.Random.randrange``."""
+    import random
+    from bisect import bisect_right
+    from itertools import accumulate
+
+    rows = count_table(dfa, horizon, len(dfa.propositions))
+    rnd, table = random.Random(seed), dfa.table.tolist()
+    out = np.empty((n, horizon), dtype=np.int64)
+    for i in range(n):
+        s = 0
+        for t in range(horizon):
+            c = list(accumulate(rows[horizon - t - 1][d] for d in table[s]))
+            out[i, t] = v = bisect_right(c, rnd.randrange(c[-1]))
+            s = table[s][v]
+    return out
+
+
+@pytest.mark.parametrize("text", ["a U (b & X c)", "G(a -> X b) & F c", "!c U (a & X X b)"])
+def test_sampler_draws_what_randrange_would(text):
+    # sample_accepted spells out randrange's rejection sampling for speed; corpora written
+    # before that change must come out the same (the draws, and so the diversity partners)
+    dfa = compile_formula(parse(text), ("a", "b", "c"))
+    for seed in range(5):
+        got = sample_accepted(dfa, 15, ABC, 50, seed=seed)
+        assert np.array_equal(got, _reference_letters(dfa, 15, 50, seed))

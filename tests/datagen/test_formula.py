@@ -114,3 +114,46 @@ def test_operator_names_as_propositions_and_deep_nesting_are_refused():
     with pytest.raises(UnsupportedFormulaError, match="299 levels deep"):
         parse(" & ".join(f"p{i}" for i in range(300)))
     assert parse("X " * 200 + "a").depth == 200
+
+
+def _reference_from_spot(f) -> Formula:
+    """The conversion spelled out without memo or shared printing: operands of n-ary ``&``/``|``
+    sorted by ``str`` of each converted operand, left-deep chains."""
+    kind = f.kindstr()
+    if kind == "ap":
+        return ap(f.ap_name())
+    if kind in ("tt", "ff"):
+        return Formula("true" if kind == "tt" else "false")
+    op = {"Not": "!", "And": "&", "Or": "|", "strong_X": "X[!]", "Implies": "->",
+          "Equiv": "<->", "Xor": "xor"}.get(kind, kind)
+    kids = [_reference_from_spot(c) for c in f]
+    if op in ("&", "|"):
+        kids.sort(key=str)
+        tree = kids[0]
+        for k in kids[1:]:
+            tree = Formula(op, (tree, k))
+        return tree
+    return Formula(op, tuple(kids))
+
+
+@pytest.mark.parametrize("limit", [100_000, 7])
+def test_canonical_pair_is_the_constructor_round_trip_and_its_print(
+    random_formulas, monkeypatch, limit
+):
+    # canonical_pair parses the printed tree and converts back through a memo (cleared whole at
+    # its limit); it must equal building the Spot formula node by node and converting plainly
+    from ltl_datagen import formula as module
+    from ltl_datagen.domains import CRAFT
+
+    monkeypatch.setattr(module, "_FROM_SPOT_LIMIT", limit)
+    monkeypatch.setattr(module, "_FROM_SPOT", {})
+    texts = ['G(a -> X[!] b)', '(a W b) M (c R !d)', 'a xor (b <-> c)', 'F(a & true) | false',
+             'X(a | b | (c & d & a))', '"a b" & !"Fa"', 'X false']
+    formulas = [*random_formulas(400, (1, 20), seed=5), *map(parse, texts),
+                *random_formulas(200, (1, 20), seed=6, domain=CRAFT)]
+    for f in formulas:
+        tree, text = f.canonical_pair()
+        reference = _reference_from_spot(f.to_spot())
+        assert tree == reference
+        assert text == str(reference)
+        assert f.canonicalize() == reference

@@ -68,18 +68,26 @@ def sample_accepted(
     rows = count_table(dfa, horizon, k) if rows is None else rows
     if rows[horizon][0] == 0:
         raise ValueError("the formula accepts no trace of this length")
-    rnd = random.Random(seed)
+    getrandbits = random.Random(seed).getrandbits
     table = dfa.table.tolist()
-    cumulative: dict[tuple[int, int], list[int]] = {}
+    # (left, s) -> (cumulative counts over local valuations, their total, its bit length)
+    cumulative: dict[tuple[int, int], tuple[list[int], int, int]] = {}
     local = np.empty((n, horizon), dtype=np.int64)
     for i in range(n):
         s = 0
         for t in range(horizon):
             left = horizon - t - 1
-            c = cumulative.get((left, s))
-            if c is None:
-                c = cumulative[(left, s)] = list(accumulate(rows[left][d] for d in table[s]))
-            v = bisect_right(c, rnd.randrange(c[-1]))  # P(v) = N_left(table[s, v]) / N(s)
+            entry = cumulative.get((left, s))
+            if entry is None:
+                c = list(accumulate(rows[left][d] for d in table[s]))
+                entry = cumulative[(left, s)] = (c, c[-1], c[-1].bit_length())
+            c, total, bits = entry
+            # random.Random.randrange(total), spelled out (the draws of CPython's _randbelow:
+            # rejection sampling on getrandbits(bit length)) to save its two calls per letter
+            r = getrandbits(bits)
+            while r >= total:
+                r = getrandbits(bits)
+            v = bisect_right(c, r)  # P(v) = N_left(table[s, v]) / N(s)
             local[i, t] = v
             s = table[s][v]
     bits = dfa.gather_bits(domain.propositions)

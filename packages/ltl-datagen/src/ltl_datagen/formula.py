@@ -232,31 +232,7 @@ class Formula:
     @staticmethod
     def from_spot(f) -> Formula:
         """Spot's parse as a binary tree (n-ary ``&``/``|`` become sorted left-deep chains)."""
-        kind = f.kindstr()
-        if kind == "ap":
-            name = f.ap_name()
-            if name in ARITY:
-                # tree_ops, node vocabularies and the networks name nodes by label alone
-                raise UnsupportedFormulaError(
-                    f"proposition {_ap_text(name)} has the name of an operator; rename it"
-                )
-            return Formula("ap", (), name)
-        op = _SPOT_KIND_TO_OP.get(kind)
-        if op is None:
-            raise UnsupportedFormulaError(
-                f"formula {str(f)!r} uses {kind!r}, which is not an LTL operator over propositions "
-                "(SERE/PSL operators are not supported)"
-            )
-        kids = [Formula.from_spot(c) for c in f]
-        if op in _NARY:
-            # Spot orders n-ary operands by internal ids that depend on the order in which a
-            # process created formulas; sort by printed form so the tree is the same everywhere.
-            kids.sort(key=str)
-            tree = kids[0]
-            for k in kids[1:]:
-                tree = Formula(op, (tree, k))
-            return tree
-        return Formula(op, tuple(kids))
+        return _from_spot(f)[0]
 
     @property
     def canonical(self) -> str:
@@ -268,7 +244,18 @@ class Formula:
 
     def canonicalize(self) -> Formula:
         """Spot's parse of this formula (its trivial identities, flattening), operands sorted."""
-        return Formula.from_spot(self.to_spot())
+        return self.canonical_pair()[0]
+
+    def canonical_pair(self) -> tuple[Formula, str]:
+        """``(canonicalize(), its printed form)`` at the cost of one.
+
+        Spot parses the printed formula (one call; building it node by node through Spot's
+        constructors cost twice as much, measured) and :func:`_from_spot` converts back, so the
+        generator's hot loop pays for neither a second print nor a per-node round trip.
+        """
+        import spot
+
+        return _from_spot(spot.formula(str(self)))
 
     def sort_operands(self) -> Formula:
         """The same tree with the operands of every ``&``/``|`` chain sorted by printed form.
@@ -484,6 +471,74 @@ def _dag_size_and_depth(f: Formula) -> tuple[int, int]:
         kids = [memo[id(c)] for c in g.children]
         memo[id(g)] = (1 + sum(s for s, _ in kids), 1 + max(d for _, d in kids) if kids else 0)
     return memo[id(f)]
+
+
+#: :func:`_from_spot`'s memo: Spot formula id -> (the Spot formula, our tree, its printed form).
+#: Spot hash-conses formulas, so the subformulas of random formulas recur, and each is converted
+#: once per process; the Spot formula is kept so that its id is not given to another one while
+#: the entry lives. Cleared whole at the limit (about 40 MB).
+_FROM_SPOT: dict[int, tuple[object, Formula, str]] = {}
+_FROM_SPOT_LIMIT = 100_000
+
+
+def _from_spot(f) -> tuple[Formula, str]:
+    """:meth:`Formula.from_spot` with the printed form of the tree, memoised per Spot formula.
+
+    The operands of an n-ary ``&``/``|`` are sorted by printed form because Spot orders them by
+    internal ids that depend on the order in which a process created formulas; the memo hands
+    every subtree's printed form up with it, so nothing is printed twice.
+    """
+    key = f.id()
+    hit = _FROM_SPOT.get(key)
+    if hit is not None:
+        return hit[1], hit[2]
+    kind = f.kindstr()
+    if kind == "ap":
+        name = f.ap_name()
+        if name in ARITY:
+            # tree_ops, node vocabularies and the networks name nodes by label alone
+            raise UnsupportedFormulaError(
+                f"proposition {_ap_text(name)} has the name of an operator; rename it"
+            )
+        tree = Formula("ap", (), name)
+        text = _ap_text(name)
+    else:
+        op = _SPOT_KIND_TO_OP.get(kind)
+        if op is None:
+            raise UnsupportedFormulaError(
+                f"formula {str(f)!r} uses {kind!r}, which is not an LTL operator over propositions "
+                "(SERE/PSL operators are not supported)"
+            )
+        kids = [_from_spot(c) for c in f]
+        if op in _NARY:
+            kids.sort(key=lambda kid: kid[1])
+            tree, text = kids[0]
+            for kid, kid_text in kids[1:]:
+                tree = Formula(op, (tree, kid))
+                text = f"{_wrap(tree.children[0], text)} {op} {_wrap(kid, kid_text)}"
+        elif kids:
+            tree = Formula(op, tuple(kid for kid, _ in kids))
+            text = _print(tree, [kid_text for _, kid_text in kids])
+        else:
+            tree = Formula(op)
+            text = op
+    if len(_FROM_SPOT) >= _FROM_SPOT_LIMIT:
+        _FROM_SPOT.clear()
+    _FROM_SPOT[key] = (f, tree, text)
+    return tree, text
+
+
+def _wrap(child: Formula, text: str) -> str:
+    """A child's printed form as its parent prints it: binary sub-formulas parenthesised."""
+    return f"({text})" if len(child.children) == 2 else text
+
+
+def _print(node: Formula, kid_texts: list[str]) -> str:
+    """``str(node)`` from its children's printed forms (the rules of :meth:`Formula.__str__`)."""
+    inner = [_wrap(c, t) for c, t in zip(node.children, kid_texts)]
+    if len(inner) == 1:
+        return f"{node.op}{'' if node.op == '!' else ' '}{inner[0]}"
+    return f"{inner[0]} {node.op} {inner[1]}"
 
 
 @lru_cache(maxsize=4096)

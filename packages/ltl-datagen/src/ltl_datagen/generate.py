@@ -208,8 +208,7 @@ def run_task(
             stats[f"rejected: {reason}"] += 1
             timing["spot_and_count_s"] += time.perf_counter() - ts
             continue
-        f = batch.to_formula(i, domain).canonicalize()
-        canon = str(f)  # the printed canonical tree is the canonical string
+        f, canon = batch.to_formula(i, domain).canonical_pair()  # printed canonical tree
         if not lo <= f.size <= hi:
             stats["size_changed_by_canonical_form"] += 1
             continue

@@ -134,8 +134,7 @@ def find_partner(
     for f_raw, ok in zip(raw, keep):
         if not ok:
             continue
-        b = f_raw.canonicalize()
-        canon = str(b)  # printed canonical tree = canonical string
+        b, canon = f_raw.canonical_pair()  # printed canonical tree = canonical string
         if canon == a_canon or canon in seen or not lo <= b.size <= hi:
             continue
         vb = judge(b, domain, hardness)
