@@ -270,3 +270,20 @@ def test_the_filter_settings_are_written_as_they_are():
         "horizon": 15, "max_accept_ratio": 1e-3, "reject_constant": True,
         "reject_two_piece": False, "min_states": 2,
     }
+
+
+@pytest.mark.parametrize("domain", [SYMBOL, CRAFT])
+def test_skipping_the_automatons_constant_check_after_the_prefilter_changes_no_verdict(domain):
+    # the generator tells judge that the bit-parallel filter already passed the raw tree
+    # (constant_checked); the verdict must be the one the automaton's own check gives
+    from ltl_datagen.bitparallel import batch_constant_accepted
+    from ltl_datagen.hardness import _judge
+
+    rng = np.random.default_rng(17)
+    batch = sample_trees(rng.integers(4, 13, 3000), domain, rng)
+    passed = np.flatnonzero(~batch_constant_accepted(batch, domain, CFG.horizon))
+    assert len(passed) > 25
+    for i in passed[:150]:
+        f = batch.to_formula(int(i), domain).canonicalize()
+        full, skipped = _judge(f, domain, CFG), _judge(f, domain, CFG, constant_checked=True)
+        assert (skipped.reason, skipped.count) == (full.reason, full.count)

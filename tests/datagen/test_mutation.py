@@ -268,3 +268,37 @@ def test_each_call_draws_its_own_traces(monkeypatch):
     _partner(monkeypatch, HARD, [HALF], rng=rng)
     again = np.random.default_rng(9)
     assert seeds == [int(again.integers(2**63)), int(again.integers(2**63))]
+
+
+@pytest.mark.parametrize("size_range", [(1, 10), (11, 15), (16, 20)])
+def test_mutants_grafted_in_tree_arrays_are_the_formula_mutants(random_formulas, size_range):
+    # random_mutants splices tree arrays (trees.graft) for formulas over the domain's operators;
+    # it must make the very mutants (and draws) of replacing the subtree in the formula
+    from ltl_datagen.bitparallel import evaluate, traces_to_masks
+    from ltl_datagen.mutation import MutantBatch
+    from ltl_datagen.trees import formulas_to_batch, sample_trees
+
+    lo, hi = size_range
+    for seed, f in enumerate(random_formulas(60, (1, hi + 3), seed=11)):
+        rng_a, rng_b = np.random.default_rng(seed), np.random.default_rng(seed)
+        grafted = random_mutants(f, 30, size_range, SYMBOL, rng_a)
+        assert isinstance(grafted, MutantBatch)
+        # the formula path, written out: the same draws, replace_subtree on the formula
+        nodes, picks, sizes = list(f.walk()), [], []
+        for _ in range(30):
+            i = int(rng_b.integers(len(nodes)))
+            rest = len(nodes) - nodes[i].size
+            s_lo, s_hi = max(1, lo - rest), hi - rest
+            if s_hi < s_lo:
+                i, s_lo, s_hi = 0, lo, hi
+            picks.append(i)
+            sizes.append(int(rng_b.integers(s_lo, s_hi + 1)))
+        subs = sample_trees(np.array(sizes), SYMBOL, rng_b)
+        expected = [replace_subtree(f, i, subs.to_formula(j, SYMBOL)) for j, i in enumerate(picks)]
+        assert list(grafted) == expected
+        assert rng_a.random() == rng_b.random()
+        # and the arrays evaluate as the packed formulas do (what the filters read)
+        masks = traces_to_masks(np.random.default_rng(seed).integers(0, 32, (20, 15)), SYMBOL.k)
+        packed = formulas_to_batch(expected, SYMBOL)
+        assert np.array_equal(evaluate(grafted.batch, masks, 15, SYMBOL),
+                              evaluate(packed, masks, 15, SYMBOL))

@@ -63,7 +63,6 @@ class DFA:
         accepting.setflags(write=False)
         object.__setattr__(self, "table", table)
         object.__setattr__(self, "accepting", accepting)
-        object.__setattr__(self, "_dead", _dead_states(table, accepting))
 
     @property
     def n_states(self) -> int:
@@ -71,7 +70,15 @@ class DFA:
 
     @property
     def dead(self) -> np.ndarray:
-        """States from which no accepting state is reachable (entering one is a violation)."""
+        """States from which no accepting state is reachable (entering one is a violation).
+
+        Computed on first use: corpus generation builds tens of thousands of DFAs per worker to
+        reject them, and never asks.
+        """
+        if self._dead is None:
+            dead = _dead_states(self.table, self.accepting)
+            dead.setflags(write=False)
+            object.__setattr__(self, "_dead", dead)
         return self._dead  # type: ignore[return-value]
 
     def __eq__(self, other: object) -> bool:

@@ -116,29 +116,40 @@ def remember_rejection(
     _REJECTED[(domain.name, pattern, config)] = reason
 
 
-def judge(formula: Formula, domain: Domain, config: HardnessConfig) -> Verdict:
+def judge(
+    formula: Formula, domain: Domain, config: HardnessConfig, constant_checked: bool = False
+) -> Verdict:
     """Compile a canonical formula and apply the filter; cheap checks first.
 
     Rejections are remembered per process by :func:`pattern_key`, so a renaming of a formula
     already rejected costs no automaton. Only speed depends on this cache, never the outcome.
+    ``constant_checked``: the caller has already found, exactly, that no constant sequence
+    satisfies the formula (the bit-parallel filter on the tree it came from), so the automaton
+    is not asked again.
     """
     key = pattern_key(formula)
     reason = cached_rejection(domain, key, config)
     if reason is not None:
         return Verdict(formula, None, -1, float("nan"), reason, cached=True)
-    verdict = _judge(formula, domain, config)
+    verdict = _judge(formula, domain, config, constant_checked)
     remember_rejection(domain, key, config, verdict.reason)
     return verdict
 
 
-def _judge(formula: Formula, domain: Domain, config: HardnessConfig) -> Verdict:
+def _judge(
+    formula: Formula, domain: Domain, config: HardnessConfig, constant_checked: bool = False
+) -> Verdict:
     try:
         dfa = compile_formula(formula, domain_propositions(formula, domain))
     except AutomatonTooLarge:
         return Verdict(formula, None, -1, float("nan"), OVER_CAP)
     if dfa.n_states < config.min_states:
         return Verdict(formula, dfa, -1, float("nan"), "trivial automaton")
-    if config.reject_constant and constant_accepted(dfa, config.horizon, domain):
+    if (
+        config.reject_constant
+        and not constant_checked
+        and constant_accepted(dfa, config.horizon, domain)
+    ):
         return Verdict(formula, dfa, -1, float("nan"), "constant sequence accepted")
     if config.reject_two_piece and two_piece_accepted(dfa, config.horizon, domain):
         return Verdict(formula, dfa, -1, float("nan"), "two-piece sequence accepted")

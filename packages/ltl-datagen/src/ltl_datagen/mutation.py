@@ -12,6 +12,7 @@ walk (original-code.md section 2.5); neither is copied.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -21,7 +22,7 @@ from .counting import sample_accepted
 from .domains import Domain
 from .formula import Formula
 from .hardness import HardnessConfig, Verdict, judge
-from .trees import formulas_to_batch, sample_trees
+from .trees import TreeBatch, formulas_to_batch, graft, sample_trees, subtree_sizes
 
 
 @dataclass(frozen=True)
@@ -51,27 +52,57 @@ def replace_subtree(formula: Formula, index: int, new: Formula) -> Formula:
     raise IndexError(f"node {index} is outside a formula of size {formula.size}")
 
 
+class MutantBatch(Sequence[Formula]):
+    """Mutants held as a tree batch; a :class:`Formula` is built only for a mutant that is read
+    (most are dropped by the bit-parallel filters first)."""
+
+    def __init__(self, batch: TreeBatch, domain: Domain) -> None:
+        self.batch, self.domain = batch, domain
+
+    def __len__(self) -> int:
+        return len(self.batch)
+
+    def __getitem__(self, j):  # type: ignore[override]
+        if isinstance(j, slice):
+            return [self[k] for k in range(*j.indices(len(self)))]
+        if not -len(self) <= j < len(self):
+            raise IndexError(j)
+        return self.batch.to_formula(int(j) % len(self), self.domain)
+
+
 def random_mutants(
     formula: Formula,
     count: int,
     size_range: tuple[int, int],
     domain: Domain,
     rng: np.random.Generator,
-) -> list[Formula]:
-    """``count`` raw (not canonicalised) mutants whose sizes stay within ``size_range``."""
+) -> Sequence[Formula]:
+    """``count`` raw (not canonicalised) mutants whose sizes stay within ``size_range``.
+
+    A formula over the domain's operators is mutated in tree arrays (:func:`.trees.graft`, a
+    :class:`MutantBatch`); others through :func:`replace_subtree`. Both make the same draws and
+    the same mutants.
+    """
     lo, hi = size_range
-    nodes = list(formula.walk())
-    n = len(nodes)
+    batched = formula.operators() <= set(domain.unary_ops) | set(domain.binary_ops)
+    base = formulas_to_batch([formula], domain) if batched else None
+    if base is not None:
+        below = subtree_sizes(base).tolist()
+    else:
+        below = [node.size for node in formula.walk()]
+    n = len(below)
     picks, sizes = [], []
     for _ in range(count):
         i = int(rng.integers(n))
-        rest = n - nodes[i].size
+        rest = n - below[i]
         s_lo, s_hi = max(1, lo - rest), hi - rest
         if s_hi < s_lo:  # the formula itself is outside the range; mutate the whole tree
             i, s_lo, s_hi = 0, lo, hi
         picks.append(i)
         sizes.append(int(rng.integers(s_lo, s_hi + 1)))
     subs = sample_trees(np.array(sizes), domain, rng)
+    if base is not None:
+        return MutantBatch(graft(base, np.array(picks), subs), domain)
     return [replace_subtree(formula, i, subs.to_formula(j, domain)) for j, i in enumerate(picks)]
 
 
@@ -108,7 +139,10 @@ def find_partner(
     ops = set(domain.unary_ops) | set(domain.binary_ops)
     # Mutants of a formula built from the domain's operators can be pre-filtered in batch.
     batched = a.formula.operators() <= ops
-    batch = formulas_to_batch(raw, domain) if batched else None
+    if isinstance(raw, MutantBatch):
+        batch = raw.batch
+    else:
+        batch = formulas_to_batch(list(raw), domain) if batched else None
     if batched and hardness.reject_constant:
         keep = ~batch_constant_accepted(batch, domain, hardness.horizon)
     trace_seed = int(rng.integers(2**63))
@@ -131,13 +165,12 @@ def find_partner(
     stats["mutants"] = stats.get("mutants", 0) + len(raw)
     lo, hi = size_range
     a_canon = str(a.formula)
-    for f_raw, ok in zip(raw, keep):
-        if not ok:
-            continue
+    for j in np.flatnonzero(keep).tolist():
+        f_raw = raw[j]
         b, canon = f_raw.canonical_pair()  # printed canonical tree = canonical string
         if canon == a_canon or canon in seen or not lo <= b.size <= hi:
             continue
-        vb = judge(b, domain, hardness)
+        vb = judge(b, domain, hardness, constant_checked=batched and hardness.reject_constant)
         counter = "cached_rejections" if vb.cached else "spot_calls"
         stats[counter] = stats.get(counter, 0) + 1
         if not vb.accepted:

@@ -125,6 +125,55 @@ class TreeBatch:
         return build(0)
 
 
+def subtree_sizes(tree: TreeBatch, i: int = 0) -> np.ndarray:
+    """Number of elements under each column of tree ``i`` (itself included), pre-order."""
+    n = int(tree.n_nodes[i])
+    left, right = tree.left[i, :n].tolist(), tree.right[i, :n].tolist()
+    size = [1] * n
+    for t in range(n - 1, -1, -1):  # children come after their parent
+        size[t] += (size[left[t]] if left[t] else 0) + (size[right[t]] if right[t] else 0)
+    return np.array(size, dtype=np.int64)
+
+
+def graft(base: TreeBatch, at: np.ndarray, subs: TreeBatch) -> TreeBatch:
+    """Tree 0 of ``base`` with its subtree at pre-order column ``at[j]`` replaced by ``subs``'s
+    tree ``j``, for every ``j``: what a subtree mutation makes, without building formulas.
+
+    A subtree is a contiguous run of pre-order columns, so a mutant is the base's columns before
+    it, the new subtree's (its child columns moved by ``at[j]``), then the base's columns after
+    it, shifted by the change in size ``d``; a child column at or past the end of the replaced
+    run moves by ``d`` too, and one pointing at ``at[j]`` now points at the new subtree's root.
+    """
+    at = np.asarray(at, dtype=np.int64)[:, None]
+    n = int(base.n_nodes[0])
+    removed = subtree_sizes(base)[at]
+    added = subs.n_nodes.astype(np.int64)[:, None]
+    shift = added - removed
+    sizes = n + shift[:, 0]
+    cols = np.arange(int(sizes.max()))[None, :]
+    live = cols < sizes[:, None]
+    inside = (cols >= at) & (cols < at + added)
+    from_base = np.clip(np.where(cols >= at + added, cols - shift, cols), 0, n - 1)
+    from_sub = np.clip(cols - at, 0, subs.arity.shape[1] - 1)
+    rows = np.arange(len(at))[:, None]
+
+    def column(name: str, child: bool) -> np.ndarray:
+        b = getattr(base, name)[0, :n][from_base].astype(np.int64)
+        s = getattr(subs, name)[rows, from_sub].astype(np.int64)
+        if child:  # 0 means no child
+            b = np.where(b >= at + removed, b + shift, b)
+            s = np.where(s > 0, s + at, 0)
+        return np.where(live, np.where(inside, s, b), 0)
+
+    return TreeBatch(
+        column("arity", False).astype(base.arity.dtype),
+        column("label", False).astype(base.label.dtype),
+        column("left", True).astype(base.left.dtype),
+        column("right", True).astype(base.right.dtype),
+        sizes.astype(base.n_nodes.dtype),
+    )
+
+
 def sample_shapes(n: int, count: int, domain: Domain, rng: np.random.Generator) -> TreeBatch:
     """``count`` uniform random trees of exactly ``n`` elements over ``domain``."""
     if n < 1:
