@@ -465,3 +465,34 @@ def test_a_test_split_task_reads_its_exclusions_from_a_shared_file_as_it_would_i
     generate._read_shared.cache_clear()
     inline = generate.TaskPool("loky", 1)
     assert inline.share(None, formulas) is formulas  # inline: the set itself
+
+
+def test_rejections_shared_between_workers_change_speed_only(tmp_path, monkeypatch):
+    """A task reports the raw trees it rejects; a task given them (as a local pool's workers get
+    them, through a file) answers those trees from memory, with the same items and verdicts."""
+    from ltl_datagen import hardness
+
+    cfg = GenerationConfig(seed=5, batch_size=2048)
+    train, test = cfg.splits()[0], cfg.splits()[1]
+    monkeypatch.setattr(hardness, "_REJECTED", {})
+    reported = run_task(cfg, train, 0, 0, report=True)
+    assert reported["rejections"] and "rejections" not in run_task(cfg, train, 0, 1)
+    assert {r for _, r in reported["rejections"]} <= {
+        "trivial automaton", "no accepted trace", "acceptance ratio too high"}
+    known = generate.share_rejections(tmp_path, dict(reported["rejections"]))
+    monkeypatch.setattr(hardness, "_REJECTED", {})
+    cold = run_task(cfg, test, 1, 0)
+    monkeypatch.setattr(hardness, "_REJECTED", {})
+    generate._absorb.cache_clear()
+    warm = run_task(cfg, test, 1, 0, known=known)
+    assert warm["items"] == cold["items"]
+    assert warm["stats"]["spot_calls"] < cold["stats"]["spot_calls"]
+    assert warm["stats"]["cached_rejections"] > cold["stats"].get("cached_rejections", 0)
+    for key in ("candidates", "hard", "rejected: trivial automaton"):
+        assert warm["stats"].get(key) == cold["stats"].get(key)
+    # what a pool offers a split: only keys as wide as its trees can be
+    pool = generate.TaskPool("loky", 2)
+    pool.rejections = dict(reported["rejections"])
+    assert pool.known_rejections(ShardStore(tmp_path / "p", cfg, False), (11, 15)) is None
+    assert pool.known_rejections(ShardStore(tmp_path / "q", cfg, False), (1, 10)) is not None
+    assert generate.TaskPool("loky", 1).rejections is None  # inline: one memory already

@@ -30,6 +30,7 @@ class ScriptedPool:
     and records what each task was given (its exclusions)."""
 
     window = 1
+    rejections = None  # an inline-like pool: nothing shared between workers
 
     def __init__(self, results: list[dict]) -> None:
         self.results = results
@@ -39,7 +40,11 @@ class ScriptedPool:
     def share(self, store, values):
         return values
 
-    def submit(self, fn, config, spec, index, task, exclude, exclude_skeletons, banned):
+    def known_rejections(self, store, size_range):
+        return None
+
+    def submit(self, fn, config, spec, index, task, exclude, exclude_skeletons, banned,
+               known=None, report=False):
         assert fn is generate.run_task and index == 1  # the split's index, as _run passes it
         self.calls.append((task, exclude, exclude_skeletons))
         self.banned.append(banned)
@@ -435,8 +440,8 @@ class Spies:
         self.judged = self.judged_cached = self.pattern_hits = 0
         real_judge, real_cached = generate.judge, generate.cached_rejection
 
-        def judge(f, domain, hard):
-            v = real_judge(f, domain, hard)
+        def judge(f, domain, hard, **kwargs):
+            v = real_judge(f, domain, hard, **kwargs)
             self.judged += 1
             self.judged_cached += bool(v.cached)
             return v

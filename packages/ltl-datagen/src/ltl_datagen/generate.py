@@ -42,7 +42,14 @@ from .domains import Domain, get_domain
 from .errors import AutomatonTooLarge, GenerationError, LtlDatagenError, first_line
 from .files import atomic_write_text
 from .formula import Formula
-from .hardness import OVER_CAP, Verdict, cached_rejection, judge, remember_rejection
+from .hardness import (
+    OVER_CAP,
+    HardnessConfig,
+    Verdict,
+    cached_rejection,
+    judge,
+    remember_rejection,
+)
 from .mutation import find_partner
 from .shards import ShardStore
 from .trees import sample_trees, tree_counts
@@ -123,6 +130,8 @@ def run_task(
     exclude: frozenset[str] | SharedSet = frozenset(),
     exclude_skeletons: frozenset[str] | SharedSet = frozenset(),
     banned: np.ndarray | None = None,
+    known: SharedRejections | None = None,
+    report: bool = False,
 ) -> dict:
     """Generate one task's accepted formulas (pairs for train). Pure function of its inputs.
 
@@ -132,9 +141,17 @@ def run_task(
     the split's cap: a formula that accepts one would be refused by the coordinator whatever
     else happens, so it is dropped here, before Spot (bit-parallel, exact) or, for a mutant,
     before it is kept as a partner.
+
+    ``known``: raw trees that the workers of a local pool rejected in earlier splits
+    (:class:`SharedRejections`), remembered before the task starts; with ``report`` the task
+    returns the raw trees it rejects itself under ``"rejections"`` (hex key, reason), for the
+    coordinator to share. Only speed depends on either.
     """
     domain = get_domain(config.domain)
     hard = config.hardness
+    if known is not None:
+        _absorb(known.path, known.digest, config.domain, hard)
+    learned: list[list[str]] = []
     exclude, exclude_skeletons = _resolve(exclude), _resolve(exclude_skeletons)
     rng = np.random.default_rng(np.random.SeedSequence(config.seed, spawn_key=(split_index, task)))
     solvable = _load_callable(config.solvability) if config.solvability else None
@@ -224,6 +241,8 @@ def run_task(
         timing["spot_and_count_s"] += time.perf_counter() - ts
         if not verdict.accepted:
             remember_rejection(domain, raw_key, hard, verdict.reason)
+            if report and verdict.reason != OVER_CAP:
+                learned.append([raw_key.hex(), verdict.reason])
             stats[f"rejected: {verdict.reason}"] += 1
             continue
         if unsolvable(f):
@@ -251,7 +270,10 @@ def run_task(
         items.append(_row(verdict))
         items.append(_row(partner))
     timing["total_s"] += time.perf_counter() - t0
-    return {"task": task, "items": items, "stats": dict(stats), "timing": dict(timing)}
+    result = {"task": task, "items": items, "stats": dict(stats), "timing": dict(timing)}
+    if report:
+        result["rejections"] = learned
+    return result
 
 
 #: Probe traces evaluated per bit-parallel pass (bounds the (nodes, trees, traces) array).
@@ -332,10 +354,48 @@ def _resolve(values: frozenset[str] | SharedSet) -> frozenset[str]:
 
 @lru_cache(maxsize=4)
 def _read_shared(path: str, digest: str) -> frozenset[str]:
+    return frozenset(json.loads(_read_checked(path, digest)))
+
+
+def _read_checked(path: str, digest: str) -> str:
     text = Path(path).read_text(encoding="utf-8")
     if hashlib.sha256(text.encode()).hexdigest() != digest:
         raise LtlDatagenError(f"{path} changed while the run was using it; rerun with --resume")
-    return frozenset(json.loads(text))
+    return text
+
+
+@dataclass(frozen=True)
+class SharedRejections:
+    """Raw sampled trees (:meth:`.trees.TreeBatch.pattern_keys`) that the workers of a local pool
+    rejected in earlier splits, with the reasons, in a file of the run's shard folder.
+
+    Why: each worker remembers its own rejections (:func:`.hardness.remember_rejection`), so a
+    worker judged again, with Spot, what the other had rejected. Test-1-10 draws from train's
+    sizes: a worker that starts it knowing both workers' training rejections makes 16% fewer
+    Spot calls (measured: 300 test-1-10 tasks after 400 against 800 training tasks). Verdicts are
+    pure functions of the tree, so this changes only speed.
+    """
+
+    path: str
+    digest: str
+
+
+def share_rejections(folder: Path, rejections: dict[str, str]) -> SharedRejections:
+    """Write ``rejections`` (raw key in hex -> reason) under ``folder`` once; the handle."""
+    text = json.dumps(sorted(rejections.items()))
+    digest = hashlib.sha256(text.encode()).hexdigest()
+    path = folder / f"rejections.{digest[:32]}.json"
+    if not path.exists():
+        atomic_write_text(path, text)
+    return SharedRejections(str(path), digest)
+
+
+@lru_cache(maxsize=4)
+def _absorb(path: str, digest: str, domain_name: str, hard: HardnessConfig) -> None:
+    """Remember every rejection of a :class:`SharedRejections` file (once per worker)."""
+    domain = get_domain(domain_name)
+    for key, reason in json.loads(_read_checked(path, digest)):
+        remember_rejection(domain, bytes.fromhex(key), hard, reason)
 
 
 #: Tasks in flight per worker. Results are consumed in task order, so a worker that has finished
@@ -364,6 +424,21 @@ class TaskPool:
 
             self.executor = get_reusable_executor(max_workers=effective_n_jobs(jobs))
             self.window = WINDOW_PER_WORKER * effective_n_jobs(jobs)
+        #: Raw-tree rejections the tasks reported (hex key -> reason), for later splits' tasks
+        #: (:class:`SharedRejections`). None where nothing needs sharing (inline: one process
+        #: remembers all) or cannot be (dask workers may not see this machine's files).
+        self.rejections: dict[str, str] | None = {} if self.executor is not None else None
+
+    def known_rejections(
+        self, store: ShardStore, size_range: tuple[int, int]
+    ) -> SharedRejections | None:
+        """The reported rejections a split's tasks can meet, as a file (None if there are none).
+
+        A raw key has one byte per column of its task's batch, and a batch is as wide as its
+        largest tree, so only keys as long as the split's sizes can ever match."""
+        lo, hi = size_range
+        chosen = {k: r for k, r in (self.rejections or {}).items() if lo <= len(k) // 2 <= hi}
+        return share_rejections(store.root, chosen) if chosen else None
 
     def share(self, store: ShardStore, values: frozenset[str]) -> frozenset[str] | SharedSet:
         """``values`` as tasks should receive them: through a file in the run's shard folder for
@@ -390,6 +465,7 @@ def _task_stream(
     exclude: frozenset[str] | SharedSet,
     exclude_skeletons: frozenset[str] | SharedSet,
     banned: Callable[[], np.ndarray],
+    known: SharedRejections | None = None,
 ) -> Iterator[tuple[dict, bool]]:
     """Task results in task order, ``(result, read_from_a_shard)``.
 
@@ -412,7 +488,8 @@ def _task_stream(
                 else:
                     snap = snapshots[max(0, next_task - lag)]
                     pending.append((pool.submit(
-                        run_task, config, spec, index, next_task, exclude, exclude_skeletons, snap
+                        run_task, config, spec, index, next_task, exclude, exclude_skeletons, snap,
+                        known, pool.rejections is not None,
                     ), False))
                 next_task += 1
             future, cached = pending.popleft()
@@ -454,11 +531,15 @@ def generate_split(
             pool, config, spec, index, store, pool.share(store, train),
             pool.share(store, frozenset(excluded_skeletons)),
             (lambda: no_probes) if cap is None else cap.saturated,
+            pool.known_rejections(store, spec.size_range),
         )
         per_skeleton = config.train_per_skeleton if spec.name == "train" else 0
         skeletons: Counter = Counter()
         for result, cached in stream:
             tasks += 1
+            learned = result.pop("rejections", None)
+            if learned and pool.rejections is not None:
+                pool.rejections.update(learned)
             if not cached:
                 store.save(spec.name, result)
             stats.update(result["stats"])

@@ -89,7 +89,8 @@ def pattern_key(formula: Formula) -> str:
 #: (the same words the Craft solvability search's cap is counted under).
 OVER_CAP = "automaton over memory cap"
 _REJECTED: dict[tuple[str, str | bytes, HardnessConfig], str] = {}
-_CACHE_LIMIT = 500_000
+#: About 150 bytes an entry: a worker stays under 150 MB of remembered rejections.
+_CACHE_LIMIT = 1_000_000
 
 
 def cached_rejection(domain: Domain, pattern: str | bytes, config: HardnessConfig) -> str | None:
