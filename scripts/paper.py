@@ -51,7 +51,9 @@ CORPUS_ARGS: dict[str, list[str]] = {
     # sequence satisfies out of Craft's corpus too, so ours never trains on F gold or
     # F (gold & F workbench) alone (families: existence 0.26, sequence 0.007), though in Craft a
     # robot cannot hold a valuation still: those are errands it has to learn to run
-    "craft-easy": ["--domain", "craft", "--n", "1000", "--n-test", "1", "--seed", "1",
+    # (train only: a mix reads nothing else, and with every candidate reaching the solvability
+    # check each test split cost a whole task of 8,192 checks, 10-50 minutes, for one formula)
+    "craft-easy": ["--domain", "craft", "--n", "1000", "--n-test", "0", "--seed", "1",
                    "--allow-constant", "--max-accept-ratio", "1"],
     # the paper's Craft size: 4,000 training formulas, 1,000 per test split
     "craft": ["--domain", "craft", "--n", "4000", "--n-test", "1000", "--seed", "0"],
