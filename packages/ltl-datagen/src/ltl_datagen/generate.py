@@ -340,12 +340,18 @@ class SharedSet:
 
 def share_file(folder: Path, values: frozenset[str]) -> SharedSet:
     """Write ``values`` (sorted, JSON) under ``folder`` once; the handle workers resolve."""
-    text = json.dumps(sorted(values))
+    return SharedSet(*_write_shared(folder, "shared", sorted(values)))
+
+
+def _write_shared(folder: Path, kind: str, payload: list) -> tuple[str, str]:
+    """``payload`` as JSON in a file of ``folder`` named by its digest, written once (atomically);
+    ``(path, digest)``, which :func:`_read_checked` verifies when a worker reads it."""
+    text = json.dumps(payload)
     digest = hashlib.sha256(text.encode()).hexdigest()
-    path = folder / f"shared.{digest[:32]}.json"
+    path = folder / f"{kind}.{digest[:32]}.json"
     if not path.exists():
         atomic_write_text(path, text)
-    return SharedSet(str(path), digest)
+    return str(path), digest
 
 
 def _resolve(values: frozenset[str] | SharedSet) -> frozenset[str]:
@@ -382,12 +388,7 @@ class SharedRejections:
 
 def share_rejections(folder: Path, rejections: dict[str, str]) -> SharedRejections:
     """Write ``rejections`` (raw key in hex -> reason) under ``folder`` once; the handle."""
-    text = json.dumps(sorted(rejections.items()))
-    digest = hashlib.sha256(text.encode()).hexdigest()
-    path = folder / f"rejections.{digest[:32]}.json"
-    if not path.exists():
-        atomic_write_text(path, text)
-    return SharedRejections(str(path), digest)
+    return SharedRejections(*_write_shared(folder, "rejections", sorted(rejections.items())))
 
 
 @lru_cache(maxsize=4)
