@@ -177,15 +177,9 @@ class Formula:
     def __str__(self) -> str:
         if self.is_ap:
             return _ap_text(self.name)  # type: ignore[arg-type]
-        if self.op in ("true", "false"):
+        if not self.children:  # true, false
             return self.op
-        if len(self.children) == 1:
-            (c,) = self.children
-            inner = f"({c})" if len(c.children) == 2 else str(c)
-            sep = "" if self.op == "!" else " "
-            return f"{self.op}{sep}{inner}"
-        left, right = (f"({c})" if len(c.children) == 2 else str(c) for c in self.children)
-        return f"{left} {self.op} {right}"
+        return _print(self, [str(c) for c in self.children])
 
     def __repr__(self) -> str:
         return f"Formula({str(self)!r})"
@@ -515,7 +509,7 @@ def _from_spot(f) -> tuple[Formula, str]:
             tree, text = kids[0]
             for kid, kid_text in kids[1:]:
                 tree = Formula(op, (tree, kid))
-                text = f"{_wrap(tree.children[0], text)} {op} {_wrap(kid, kid_text)}"
+                text = _print(tree, [text, kid_text])
         elif kids:
             tree = Formula(op, tuple(kid for kid, _ in kids))
             text = _print(tree, [kid_text for _, kid_text in kids])
@@ -534,7 +528,8 @@ def _wrap(child: Formula, text: str) -> str:
 
 
 def _print(node: Formula, kid_texts: list[str]) -> str:
-    """``str(node)`` from its children's printed forms (the rules of :meth:`Formula.__str__`)."""
+    """``str(node)`` of an operator node from its children's printed forms: the printing rules,
+    shared by :meth:`Formula.__str__` and :func:`_from_spot`."""
     inner = [_wrap(c, t) for c, t in zip(node.children, kid_texts)]
     if len(inner) == 1:
         return f"{node.op}{'' if node.op == '!' else ' '}{inner[0]}"
