@@ -187,6 +187,15 @@ CRAFT_RUNS = [
     # ours-...-val-s1 at equal env steps
     Run("ours-rename-commute-clock-bank4096-val-mix-s1", "craft", "ours", 1, CRAFT_STEPS,
         mix="craft-easy", **CRAFT_RECIPE),
+    # that mix's curriculum started at craft-easy's 1 element (craft.parquet's smallest training
+    # formulas have 7) and spent its first 4.5M env steps below 7: the same mix with the
+    # recipe's starting point, so the easy formulas of up to 7 elements train from the start.
+    # Why the mix at all: the recipe's seeds score 0.15-0.33 on the `F p` family and 0.00-0.01
+    # on `sequence` at 20M (families.json), formulas a constant sequence satisfies, which the
+    # corpus's filter keeps out of training
+    Run("ours-rename-commute-clock-bank4096-val-mix7-s1", "craft", "ours", 1, CRAFT_STEPS,
+        mix="craft-easy", rename=True, commute=True, clock=True,
+        settings=(*CRAFT_RECIPE["settings"], "curriculum_start=7")),
     Run("ours-rename-commute-clock-s2", "craft", "ours", 2, CRAFT_STEPS, rename=True,
         commute=True, clock=True),
     Run("no-structure-s1", "craft", "no-structure", 1, CRAFT_STEPS),
