@@ -196,6 +196,14 @@ CRAFT_RUNS = [
     Run("ours-rename-commute-clock-bank4096-val-mix7-s1", "craft", "ours", 1, CRAFT_STEPS,
         mix="craft-easy", rename=True, commute=True, clock=True,
         settings=(*CRAFT_RECIPE["settings"], "curriculum_start=7")),
+    # ours-...-val-s1-40m's failed test-1-10 episodes (1,000 formulas, evaluation seed 0): 415 of
+    # 487 end in a violation, 301 of them within 3 steps, although the lookahead shows what each
+    # move would make true: the recipe with an auxiliary loss on which moves are fatal
+    # (violation_aux, the env's automaton labelling every action at every training step) and
+    # the head's prediction in the policy, against the recipe's seeds at equal env steps
+    Run("ours-rename-commute-clock-bank4096-val-vaux-s1", "craft", "ours", 1, CRAFT_STEPS,
+        rename=True, commute=True, clock=True,
+        settings=(*CRAFT_RECIPE["settings"], "violation_aux=1.0")),
     Run("ours-rename-commute-clock-s2", "craft", "ours", 2, CRAFT_STEPS, rename=True,
         commute=True, clock=True),
     Run("no-structure-s1", "craft", "no-structure", 1, CRAFT_STEPS),

@@ -472,3 +472,37 @@ def test_map_bank_reaches_the_craft_env_and_is_refused_for_symbol(symbol_corpus,
     with pytest.raises(ConfigError, match="map_bank must be positive"):
         train(craft_corpus, tmp_path / "zero", _config(map_bank=0), progress=False,
               log=lambda m: None)
+
+
+def test_violation_aux_learns_which_actions_are_fatal_and_resumes(symbol_corpus, craft_corpus,
+                                                                  tmp_path):
+    """violation_aux: the head's loss is logged and falls as it learns the env's labels, its
+    prediction joins the policy's logits, the checkpoint reloads it and resumes; a run without
+    it has no such head. Bad settings are one-line errors."""
+    cfg = dict(num_envs=32, total_env_steps=32 * 15 * 40, log_interval=5, checkpoint_interval=20,
+               lr=3e-3)
+    run = train(craft_corpus, tmp_path / "aux", _config(violation_aux=1.0, **cfg), progress=False,
+                log=lambda m: None)
+    rows = _rows(run / "train.csv")
+    losses = [float(r["violation_loss"]) for r in rows]
+    assert losses[-1] < 0.6 * losses[0], losses
+    agent = load_checkpoint(run).agent()
+    assert agent.violation_query is not None
+    corpus = read_corpus(craft_corpus)
+    (result,) = evaluate(agent, corpus, splits=["test-in"], num_envs=4)
+    assert result.formulas == len(corpus.split_indices("test-in"))
+    assert agent.violation_logits is not None and agent.violation_logits.shape[1] == 5
+    train(craft_corpus, run, resume=True, total_env_steps=32 * 15 * 41, progress=False,
+          log=lambda m: None)
+    assert "violation_loss" in _rows(run / "train.csv")[-1]
+    plain = train(craft_corpus, tmp_path / "plain", _config(num_envs=8, total_env_steps=8 * 15),
+                  progress=False, log=lambda m: None)
+    assert load_checkpoint(plain).agent().violation_query is None
+    assert "violation_loss" not in _rows(plain / "train.csv")[0]
+    with pytest.raises(ConfigError, match="violation_aux is a Craft setting"):
+        train(symbol_corpus, tmp_path / "symbol", _config(violation_aux=1.0), progress=False,
+              log=lambda m: None)
+    with pytest.raises(ConfigError, match="violation_aux must be >= 0"):
+        _config(violation_aux=-1.0).validate()
+    with pytest.raises(ConfigError, match="needs lookahead_head"):
+        _config(violation_aux=1.0, lookahead_head=False).validate()

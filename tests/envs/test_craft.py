@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 from importlib.metadata import entry_points
 
 import gymnasium as gym
@@ -24,6 +25,7 @@ from ltl_envs.errors import (
     ArgumentError,
     CorpusDomainError,
     FormulaTransformError,
+    LtlEnvsError,
 )
 from ltl_envs.solvability import candidate_maps, craft_solvable
 
@@ -479,3 +481,34 @@ def test_renamed_formula_holds_on_the_renamed_world_exactly_when_the_original_do
 def test_the_rename_flag_is_checked(craft_corpus):
     with pytest.raises(ArgumentError, match="rename_propositions"):
         CraftVectorEnv(craft_corpus, "train", 2, rename_propositions="yes")
+
+
+@pytest.mark.parametrize("rename", [False, True])
+def test_action_violations_predict_the_violation_of_the_action_taken(craft_corpus, rename):
+    """The auxiliary training signal: for the action actually taken, ``action_violations`` (read
+    before the step) is exactly the step's ``violation``, renamed episodes included, and every
+    other action's label is what a step of that action would report (a copy of the env takes it)."""
+    n = 32
+    env = CraftVectorEnv(craft_corpus, "train", n, seed=7, rename_propositions=rename)
+    with pytest.raises(LtlEnvsError, match="reset"):
+        env.action_violations()
+    env.reset()
+    rng = np.random.default_rng(7)
+    fatal = safe = 0
+    for t in range(80):
+        if rename:
+            assert (env.perm != np.arange(env.perm.shape[1])).any()
+        labels = env.action_violations()
+        assert labels.shape == (n, 5) and labels.dtype == bool
+        if t % 20 == 0:  # every action, on copies of the env
+            for a in range(5):
+                _, _, _, _, info = copy.deepcopy(env).step(np.full(n, a))
+                np.testing.assert_array_equal(info["violation"], labels[:, a])
+        a = rng.integers(0, 5, n)
+        _, _, _, _, info = env.step(a)
+        np.testing.assert_array_equal(info["violation"], labels[np.arange(n), a])
+        fatal += int(labels.sum())
+        safe += int((~labels).sum())
+    assert fatal > 20 and safe > 2000
+    with pytest.raises(LtlEnvsError, match="valuations"):
+        env.would_violate(np.zeros((n + 1, 5), dtype=np.int64))

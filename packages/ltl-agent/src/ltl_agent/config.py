@@ -58,6 +58,15 @@ class A2CConfig:
     (a 2-layer ``message``-wide MLP over its 18 bits), for every model alike. Without it the
     agent must learn from the grid which move makes ``closer_p`` true before any formula pays:
     measured in README's "Craft results". False: the root's state alone (the paper)."""
+    violation_aux: float = 0.0
+    """Craft, not in the paper: weight of an auxiliary loss that teaches the agent, for each
+    action, whether the valuation it would give (its ``lookahead`` row) ends the episode in a
+    violation; the env's automaton labels every action at every training step
+    (``CraftVectorEnv.action_violations``), never an input. A head scores each action's
+    valuation against the root's state (additive attention over the lookahead head's valuation
+    embedding), and its log-probability of staying alive joins that action's logit, so the
+    policy avoids what the network predicts from the formula to be fatal. 0: no such head (the
+    network of every earlier run)."""
     tree_batching: str = "fused"
     """fused: per step one product per kind for everything known before the step (observation,
     down message, previous state), then per level only the child-message products per kind and
@@ -153,7 +162,7 @@ class A2CConfig:
             if getattr(self, name) <= 0:
                 raise ConfigError(f"{name} must be positive, got {getattr(self, name)}")
         for name in ("threads", "eval_interval", "eval_max_formulas", "curriculum_start",
-                     "entropy_coef", "value_coef"):
+                     "entropy_coef", "value_coef", "violation_aux"):
             if getattr(self, name) < 0:
                 raise ConfigError(f"{name} must be >= 0, got {getattr(self, name)}")
         for name in ("lr_decay_at", "lr_decay", "rmsprop_alpha", "curriculum_threshold"):
@@ -167,6 +176,9 @@ class A2CConfig:
             raise ConfigError("gamma and gae_lambda must lie in [0, 1]")
         if self.tree_batching not in ("fused", "kind"):
             raise ConfigError(f"tree_batching must be fused or kind, got {self.tree_batching!r}")
+        if self.violation_aux and not self.lookahead_head:
+            raise ConfigError("violation_aux scores the lookahead head's valuation embedding: "
+                              "it needs lookahead_head=true")
         if self.selection not in ("uniform", "sequential"):
             raise ConfigError(f"selection must be uniform or sequential, got {self.selection!r}")
         return self

@@ -39,10 +39,13 @@ class MetricsLog:
     """Append-only CSV logs. On resume, rows past the checkpoint are dropped first (atomically), so
     the resumed run continues the same curve without duplicates."""
 
-    def __init__(self, run: Path, resume_update: int | None = None, log: Any = None) -> None:
+    def __init__(self, run: Path, resume_update: int | None = None, log: Any = None,
+                 extra_train: tuple[str, ...] = ()) -> None:
+        """``extra_train``: columns after :data:`TRAIN_FIELDS` that this run's settings log
+        (``violation_loss``), the same on every start and resume of the run."""
         self.run = run
         self.files = {"train": run / "train.csv", "eval": run / "eval.csv"}
-        self.fields = {"train": TRAIN_FIELDS, "eval": EVAL_FIELDS}
+        self.fields = {"train": [*TRAIN_FIELDS, *extra_train], "eval": EVAL_FIELDS}
         kept: dict[str, list[dict[str, str]]] = {}
         for name, path in self.files.items():
             rows: list[dict[str, str]] = []

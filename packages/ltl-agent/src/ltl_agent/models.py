@@ -157,6 +157,18 @@ class Agent(nn.Module):
             bits, m = spec.obs["lookahead"][1], config.message
             self.lookahead_query = nn.Linear(config.hidden, m)
             self.lookahead_key = nn.Sequential(nn.Linear(bits, m), nn.Tanh(), nn.Linear(m, m))
+        self.violation_query: nn.Module | None = None
+        self.violation_score: nn.Module | None = None
+        if config.violation_aux:
+            if self.lookahead_key is None:
+                raise DomainMismatchError(
+                    "violation_aux needs the lookahead head and an observation with "
+                    "`lookahead` (Craft)")
+            self.violation_query = nn.Linear(config.hidden, config.message)
+            self.violation_score = nn.Linear(config.message, 1)
+        self.violation_logits: torch.Tensor | None = None
+        """(N, actions) of the last :meth:`forward`: the predicted log-odds that each action
+        ends the episode in a violation (None without ``violation_aux``)."""
         size = max(spec.vocabulary.values()) + 1
         self._supported = np.zeros(size, dtype=bool)
         names = ["<pad>"] * size
@@ -184,6 +196,12 @@ class Agent(nn.Module):
             # for: choosing a move becomes choosing a valuation, the Symbol agent's skill.
             keys = self.lookahead_key(tensors["lookahead"].float())  # (N, actions, message)
             logits = logits + torch.einsum("nm,nam->na", self.lookahead_query(h), keys)
+            if self.violation_query is not None:
+                # what the formula makes fatal: trained by the auxiliary loss alone (detached
+                # here), its log-probability of staying alive added to each action's logit
+                q = self.violation_query(h)[:, None, :]
+                self.violation_logits = self.violation_score(torch.tanh(q + keys)).squeeze(2)
+                logits = logits + F.logsigmoid(-self.violation_logits.detach())
         return logits, self.critic(h).squeeze(1), state
 
     def check_formulas(self, kinds: np.ndarray, mask: np.ndarray) -> None:

@@ -23,6 +23,7 @@ from typing import Any
 
 import numpy as np
 import torch
+import torch.nn.functional as F
 from tqdm import tqdm
 
 from ltl_datagen.corpus import read_corpus, with_extra_training
@@ -65,10 +66,16 @@ def rollout_and_loss(
     state = None
     start = np.ones(n, dtype=bool)
     values, logps, ents, rewards, dones = [], [], [], [], []
+    aux = config.violation_aux > 0
+    fatal: list[torch.Tensor] = []  # violation_aux: predicted log-odds, then the env's labels
+    labels: list[torch.Tensor] = []
     ep_return = np.zeros(n)
     returns, successes = [], []
     for _ in range(config.rollout_steps):
         logits, value, state = agent(obs, state, start)
+        if aux:
+            fatal.append(agent.violation_logits)
+            labels.append(torch.as_tensor(env.action_violations(), dtype=torch.float32))
         dist = agent.distribution(logits)
         action = dist.sample()
         logps.append(dist.log_prob(action))
@@ -99,6 +106,10 @@ def rollout_and_loss(
         "entropy": entropy.item(), "episodes": len(returns),
         "successes": int(sum(successes)), "return_sum": float(sum(returns)),
     }
+    if aux:
+        violation_loss = F.binary_cross_entropy_with_logits(torch.stack(fatal), torch.stack(labels))
+        loss = loss + config.violation_aux * violation_loss
+        stats["violation_loss"] = violation_loss.item()
     return loss, stats
 
 
@@ -179,6 +190,9 @@ def _train(
     elif config.map_bank != A2CConfig.map_bank:
         raise ConfigError(f"map_bank is a Craft setting (its maps); {corpus_path} is a "
                           f"{corpus_domain(corpus)} corpus")
+    elif config.violation_aux:
+        raise ConfigError(f"violation_aux is a Craft setting (its actions' lookahead); "
+                          f"{corpus_path} is a {corpus_domain(corpus)} corpus")
     elif config.valuation:
         raise ConfigError(f"valuation is a Craft setting ({corpus_path} is a "
                           f"{corpus_domain(corpus)} corpus, whose observation always shows it)")
@@ -226,7 +240,8 @@ def _train(
             return out
     out.mkdir(parents=True, exist_ok=True)
     config.save(out / "config.json")
-    metrics = MetricsLog(out, resume_update=update if ckpt is not None else None, log=log)
+    metrics = MetricsLog(out, resume_update=update if ckpt is not None else None, log=log,
+                         extra_train=("violation_loss",) if config.violation_aux else ())
     eval_envs: dict = {}  # the periodic evaluations reuse their environments (evaluate_split)
 
     def counters() -> dict[str, Any]:
@@ -285,6 +300,8 @@ def _train(
                     "max_elements": curriculum.max_elements or curriculum.maximum,
                     "lr": optimizer.param_groups[0]["lr"], "grad_norm": round(grad_norm, 4),
                     **{k: round(stats[k], 4) for k in ("policy_loss", "value_loss", "entropy")},
+                    **({"violation_loss": round(stats["violation_loss"], 4)}
+                       if "violation_loss" in stats else {}),
                 }
                 metrics.write("train", row)
                 bar.set_postfix(sps=row["sps"], succ=row["train_success"], R=row["reward"],

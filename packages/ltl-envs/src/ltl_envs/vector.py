@@ -318,6 +318,26 @@ class FormulaVectorEnv(VectorEnv):
         bits = (renamed[:, None] >> self._letter_perm) & 1
         return bits @ self._letter_powers
 
+    def would_violate(self, valuations: np.ndarray) -> np.ndarray:
+        """(num_envs, A) candidate valuations of the next step, as the episode's world gives them
+        (renamed where renaming is on) -> (num_envs, A) bool: whether a step giving each would
+        enter a dead DFA state, i.e. end the episode in a violation.
+
+        A training signal (the counterfactual outcome of every candidate step, from the env's own
+        automaton), never part of the observation: an agent that acts on it would be reading the
+        automaton, not the formula."""
+        valuations = np.asarray(valuations, dtype=np.int64)
+        n, a = valuations.shape
+        if n != self.num_envs:
+            raise LtlEnvsError(f"{self.env_name}: would_violate takes ({self.num_envs}, A) "
+                               f"valuations, got {valuations.shape}")
+        if self.rename_propositions:
+            bits = (valuations[:, :, None] >> self._letter_perm[:, None, :]) & 1
+            valuations = bits @ self._letter_powers
+        f, q = np.repeat(self.f, a), np.repeat(self.q, a)
+        new = self.bank.next_state(f, q, valuations.reshape(-1))
+        return self.bank.dead(f, new).reshape(n, a)
+
     # ------------------------------------------------------------------ curriculum
     def set_max_elements(self, k: int | None) -> None:
         """Draw only formulas with ``elements <= k`` from the next reset on (None: all)."""

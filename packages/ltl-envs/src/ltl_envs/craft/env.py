@@ -57,6 +57,7 @@ from ltl_datagen.formula import Formula, node_vocabulary
 
 from .. import actions as check_actions
 from .. import checks, rng
+from ..errors import LtlEnvsError
 from ..single import FormulaEnv
 from ..vector import FormulaVectorEnv
 from . import world as W
@@ -271,6 +272,15 @@ class CraftVectorEnv(FormulaVectorEnv):
         info["shortest"] = self.shortest.copy()
 
     # ------------------------------------------------------------------ extras
+    def action_violations(self) -> np.ndarray:
+        """(num_envs, 5) bool: whether each action, taken now, would end the episode in a
+        violation (the DFA reads the valuation of the ``lookahead`` row of that action). For an
+        auxiliary training loss (``ltl-agent``'s ``violation_aux``); not an observation."""
+        if self._seeds is None:
+            raise LtlEnvsError(f"{self.env_name}: call reset() before action_violations()")
+        bits = W.successors(self._world(), self._features)[1]
+        return self.would_violate(W.pack_bits(bits))
+
     def optimal_actions(self) -> np.ndarray:
         """(num_envs, horizon) int8: the planner's optimal plan for each current episode, from its
         first step (-1 rows where the formula is unsolvable on the episode's map)."""
