@@ -312,10 +312,12 @@ class FormulaVectorEnv(VectorEnv):
 
     def _original_valuations(self, renamed: np.ndarray) -> np.ndarray:
         """Bit sets over the alphabet as the renamed episodes produced them -> the original
-        formula's: letter ``a`` holds when the letter it goes by, ``_letter_perm[:, a]``, held."""
+        formula's: letter ``a`` holds when the letter it goes by, ``_letter_perm[:, a]``, held.
+        ``renamed`` is (num_envs,) or (num_envs, A): several candidates per env."""
         if not self.rename_propositions:
             return renamed
-        bits = (renamed[:, None] >> self._letter_perm) & 1
+        perm = self._letter_perm.reshape(self.num_envs, *[1] * (renamed.ndim - 1), -1)
+        bits = (renamed[..., None] >> perm) & 1
         return bits @ self._letter_powers
 
     def would_violate(self, valuations: np.ndarray) -> np.ndarray:
@@ -331,11 +333,8 @@ class FormulaVectorEnv(VectorEnv):
         if n != self.num_envs:
             raise LtlEnvsError(f"{self.env_name}: would_violate takes ({self.num_envs}, A) "
                                f"valuations, got {valuations.shape}")
-        if self.rename_propositions:
-            bits = (valuations[:, :, None] >> self._letter_perm[:, None, :]) & 1
-            valuations = bits @ self._letter_powers
         f, q = np.repeat(self.f, a), np.repeat(self.q, a)
-        new = self.bank.next_state(f, q, valuations.reshape(-1))
+        new = self.bank.next_state(f, q, self._original_valuations(valuations).reshape(-1))
         return self.bank.dead(f, new).reshape(n, a)
 
     # ------------------------------------------------------------------ curriculum
