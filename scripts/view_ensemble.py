@@ -1,4 +1,4 @@
-"""How many views should a view-ensemble evaluation use? (a Symbol probe over K)
+"""How many views should a view-ensemble evaluation use? (a probe over K, Symbol or Craft)
 
     python scripts/view_ensemble.py RUN corpora/symbol.parquet --split test-1-10 --views 1 4 8 16
 

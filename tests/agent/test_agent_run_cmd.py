@@ -233,7 +233,7 @@ def test_views_act_on_the_ensemble_and_need_a_run_trained_on_views(symbol_corpus
     env = SymbolVectorEnv(corpus, "run", 1, autoreset=False, seed=0)
     obs, _ = env.reset(seed=0)
     ensemble = ViewEnsemble(agent, corpus, "run", 8, 1, 0)
-    ensemble.reset(np.array([corpus.record(0).id]), seed=1)
+    ensemble.reset(np.array([corpus.record(0).id]), seed=1, episode_seed=0)
     played = []
     for _ in range(len(printed)):
         action = ensemble.act(obs)

@@ -1,5 +1,6 @@
 """Evaluation on a view ensemble (ltl-agent eval --views K): one view is the standard protocol
-exactly, all views of a formula live one episode, and runs that cannot have views are refused."""
+exactly, all views of a formula live one episode (Craft: on one map, renamed with the formula),
+and runs that cannot have views are refused."""
 
 from __future__ import annotations
 
@@ -125,11 +126,97 @@ def test_views_need_a_run_trained_on_views_and_the_cli_records_them(trained, tmp
     assert ", 4 views" in table.output
 
 
-def test_craft_runs_are_refused(craft_corpus, tmp_path):
-    cfg = A2CConfig(num_envs=4, total_env_steps=4 * 15, eval_interval=0, commute=True)
-    run = train(craft_corpus, tmp_path / "craft", cfg, progress=False, log=lambda m: None)
-    with pytest.raises(LtlAgentError, match="Symbol evaluation"):
-        evaluate_views(_agent(run), read_corpus(craft_corpus), "test-in", 2)
+CRAFT_FORMULAS = ["F (gem & F tree)", "F gold & G !factory", "(!tree U workbench) & F silver",
+                  "F (grass & F toolshed)", "G !gem & F (workbench | factory)"]
+
+
+@pytest.fixture(scope="module")
+def craft_trained(tmp_path_factory):
+    from ltl_datagen.domains import CRAFT
+
+    tmp = tmp_path_factory.mktemp("craft_views")
+    corpus = tmp / "craft.parquet"
+    write_formula_list(corpus, {"train": CRAFT_FORMULAS, "test-1-10": CRAFT_FORMULAS[::-1]},
+                       CRAFT)
+    cfg = A2CConfig(num_envs=4, total_env_steps=4 * 15 * 2, eval_interval=0, rename=True,
+                    commute=True)
+    run = train(corpus, tmp / "run", cfg, progress=False, log=lambda m: None)
+    return read_corpus(corpus), run
+
+
+def test_one_craft_view_is_the_standard_evaluation(craft_trained):
+    corpus, run = craft_trained
+    agent = _agent(run)
+    for seed in (0, 3):
+        ref = evaluate_split(agent, corpus, "test-1-10", seed, num_envs=2)
+        got = evaluate_views(agent, corpus, "test-1-10", 1, seed, num_envs=2)
+        for field in ("ids", "success", "steps", "shortest"):
+            np.testing.assert_array_equal(getattr(got.episodes, field),
+                                          getattr(ref.episodes, field))
+        assert (got.successes, got.optimality_gap) == (ref.successes, ref.optimality_gap)
+        assert (got.episodes.shortest > 0).all()  # every formula got a solvable map
+
+
+def test_craft_views_live_one_episode_on_one_map_renamed(craft_trained, monkeypatch):
+    """Each view of a Craft formula starts on the plain env's map with its objects renamed by
+    the view's permutation, and stays at the plain robot's cell and DFA state every step."""
+    import ltl_envs
+
+    corpus, run = craft_trained
+    agent = _agent(run)
+    events = []
+    step, reset = ltl_envs.CraftVectorEnv.step, ltl_envs.CraftVectorEnv.reset
+
+    def recording_step(self, actions):
+        out = step(self, actions)
+        events.append(("step", self.num_envs, self.pos.copy(), out[4]["dfa_state"].copy(),
+                       out[2].copy()))
+        return out
+
+    def recording_reset(self, **kw):
+        out = reset(self, **kw)
+        events.append(("reset", self.num_envs, self.objects.copy(), self.perm.copy(),
+                       out[0]["formula_children"].copy()))
+        return out
+
+    monkeypatch.setattr(ltl_envs.CraftVectorEnv, "step", recording_step)
+    monkeypatch.setattr(ltl_envs.CraftVectorEnv, "reset", recording_reset)
+    views, chunk = 4, len(CRAFT_FORMULAS)
+    result = evaluate_views(agent, corpus, "test-1-10", views, num_envs=chunk)
+    assert result.formulas == chunk
+    (_, _, objects0, _, children0), (_, n1, objects1, perm1, children1) = (
+        e for e in events if e[0] == "reset" and e[1] in (chunk, chunk * (views - 1)))
+    assert n1 == chunk * (views - 1)
+    renamed = 0
+    for v in range(views - 1):
+        for i in range(chunk):
+            row, perm = v * chunk + i, perm1[v * chunk + i]
+            # the object named perm[o] stands where object o stands on the plain map
+            np.testing.assert_array_equal(objects1[row][perm], objects0[i])
+            renamed += int((perm != np.arange(len(perm))).any())
+    assert renamed > 0
+    # and the operands of & / | in another order in some view
+    assert any(not np.array_equal(children1[v * chunk:(v + 1) * chunk], children0)
+               for v in range(views - 1))
+    steps = [e for e in events if e[0] == "step"]
+    live = np.ones(chunk, dtype=bool)
+    for (_, _, pos0, q0, term0), (_, _, pos1, q1, _) in zip(steps[::2], steps[1::2]):
+        for v in range(views - 1):
+            rows = slice(v * chunk, (v + 1) * chunk)
+            np.testing.assert_array_equal(pos1[rows][live], pos0[live])
+            np.testing.assert_array_equal(q1[rows][live], q0[live])
+        live &= ~term0
+        if not live.any():
+            break
+    assert len(steps) >= 2
+
+
+def test_views_refuse_training_maps(craft_trained):
+    from ltl_agent.evaluate import evaluate
+
+    corpus, run = craft_trained
+    with pytest.raises(LtlAgentError, match="single-view"):
+        evaluate(_agent(run), corpus, ["test-1-10"], views=2, training_maps=True)
 
 
 class _Mentions:

@@ -450,6 +450,43 @@ def test_renamed_episodes_are_the_plain_episodes_up_to_names(craft_corpus):
     np.testing.assert_array_equal(again.perm, first.perm)
 
 
+def test_augment_seeds_change_the_pictures_and_nothing_else(craft_corpus):
+    """reset(options={"augment_seeds": ...}): equal episode seeds give the same formulas, maps
+    (up to the renaming) and robot, through autoresets; the renamings and operand orders follow
+    the augmentation seeds; a later seeded reset without them returns to the episode seeds."""
+    n = 12
+    kw = {"rename_propositions": True, "commute_operands": True, "map_pool": 8}
+    views = CraftVectorEnv(craft_corpus, "train", n, **kw)
+    plain = CraftVectorEnv(craft_corpus, "train", n, **kw)
+    worlds = [7] * n  # one episode seed everywhere: one formula, one map in every env
+    views.reset(seed=worlds, options={"augment_seeds": list(range(100, 100 + n))})
+    plain.reset(seed=worlds)
+    rows = np.arange(n)[:, None]
+    assert len({tuple(p) for p in plain.perm}) == 1  # the episode seed's renaming, everywhere
+    assert len({tuple(p) for p in views.perm}) > n // 2  # each env's augmentation seed's
+    pictures = set()
+    for _ in range(40):
+        np.testing.assert_array_equal(views.f, plain.f)
+        np.testing.assert_array_equal(views.pos, plain.pos)
+        # the object named perm[o] stands where o stands: the plain map, renamed twice
+        np.testing.assert_array_equal(views.objects[rows, views.perm],
+                                      plain.objects[rows, plain.perm])
+        pictures.update((tuple(p), views._children[i].tobytes())
+                        for i, p in enumerate(views.perm))
+        move = np.full(n, int(plain.optimal_actions()[0, min(plain.t[0], plain.horizon - 1)]))
+        _, _, term, _, info = views.step(move)
+        _, _, pterm, _, pinfo = plain.step(move)
+        np.testing.assert_array_equal(term, pterm)
+        np.testing.assert_array_equal(info["dfa_state"], pinfo["dfa_state"])
+        np.testing.assert_array_equal(info["valuation"], pinfo["valuation"])
+    assert len(pictures) > n  # pictures differ between envs and between episodes
+    views.reset(seed=worlds)
+    plain.reset(seed=worlds)
+    np.testing.assert_array_equal(views.perm, plain.perm)
+    with pytest.raises(ArgumentError, match="3 seeds for 12 environments"):
+        views.reset(seed=worlds, options={"augment_seeds": [1, 2, 3]})
+
+
 def test_renamed_formula_holds_on_the_renamed_world_exactly_when_the_original_does(craft_corpus):
     """An oracle owing nothing to the env's renaming: the shown (renamed) run formula, evaluated
     by the textbook semantics on the trace renamed letter by letter, agrees with the episode's

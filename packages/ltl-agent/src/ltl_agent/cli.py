@@ -189,9 +189,9 @@ def _interruptible(fn, *args, **kwargs) -> None:
               help="Also write one CSV row per episode: split, seed, formula_id, success, steps "
                    "(to the first accepting state, -1 if never), shortest (Craft's plan).")
 @click.option("--views", type=click.IntRange(min=1), default=1, show_default=True,
-              help="Symbol: act on this many equivalent views of each formula at once (renamed "
-                   "and/or commuted, as the run trained), logits averaged; 1 is the standard "
-                   "protocol.")
+              help="Act on this many equivalent views of each formula at once (renamed "
+                   "and/or commuted, as the run trained; Craft: on the same map, renamed with "
+                   "the formula), action scores averaged; 1 is the standard protocol.")
 @click.option("--training-maps", is_flag=True,
               help="Craft diagnostic, not the protocol: maps from the pools training drew from "
                    "instead of novel ones (how much of the success is memorised maps).")
@@ -262,7 +262,7 @@ def eval_cmd(run, corpus, seeds, splits, num_envs, max_formulas, json_out, per_f
               help="Craft: the random novel maps (never a training map) to draw from "
                    "(default 0).")
 @click.option("--views", type=click.IntRange(min=1), default=1, show_default=True,
-              help="Symbol: act on this many equivalent views of the formula at once (as "
+              help="Act on this many equivalent views of the formula at once (as "
                    "`ltl-agent eval --views`).")
 def run_cmd(run, formula, seed, horizon, map_seed, views) -> None:
     """Execute a typed FORMULA zero-shot with RUN's deterministic policy, step by step.

@@ -89,11 +89,7 @@ def evaluate_split(
     """
     # an agent from elsewhere (scripts/sb3_baseline.py wraps SB3) has no config: the static view
     model = getattr(getattr(agent, "config", None), "model", "ours")
-    # Craft: maps never used in training (a candidate stream disjoint from training's), a new
-    # set per evaluation seed; one episode per formula needs one solvable map, not a pool of 16
-    # (each costs the planner a search)
-    maps = ({"novel_maps": True, "map_seed": seed, "map_pool": 1}
-            if agent.spec.domain == "craft" else {})
+    maps = evaluation_maps(agent, seed)
     if training_maps:
         if agent.spec.domain != "craft":
             raise LtlAgentError("training maps are a Craft evaluation (Symbol has no maps)")
@@ -157,12 +153,26 @@ def evaluate_split(
     k = int(success.sum())
     lo, hi = wilson_interval(k, target)
     mean_steps = float(steps[success].mean()) if k else float("nan")
-    gap = None
-    if (shortest >= 0).any() and k:
-        ok = success & (shortest >= 0)
-        gap = float((steps[ok] - shortest[ok]).mean()) if ok.any() else None
     episodes = Episodes(ids[:target].copy(), success, steps, shortest)
-    return SplitResult(split, seed, target, k, k / target, lo, hi, mean_steps, gap, episodes)
+    return SplitResult(split, seed, target, k, k / target, lo, hi, mean_steps,
+                       optimality_gap(success, steps, shortest), episodes)
+
+
+def evaluation_maps(agent: Agent, seed: int) -> dict[str, Any]:
+    """The env's map settings of an evaluation with ``seed`` (none for Symbol). Craft: maps
+    never used in training (a candidate stream disjoint from training's), a new set per
+    evaluation seed; one episode per formula needs one solvable map, not a pool of 16 (each
+    costs the planner a search)."""
+    if agent.spec.domain != "craft":
+        return {}
+    return {"novel_maps": True, "map_seed": seed, "map_pool": 1}
+
+
+def optimality_gap(success: np.ndarray, steps: np.ndarray, shortest: np.ndarray) -> float | None:
+    """Mean steps to acceptance minus the planner's shortest, over the successful episodes
+    with a plan (Craft); None where there are none."""
+    ok = success & (shortest >= 0)
+    return float((steps[ok] - shortest[ok]).mean()) if ok.any() else None
 
 
 def evaluate(
@@ -177,8 +187,8 @@ def evaluate(
     training_maps: bool = False,
 ) -> list[SplitResult]:
     """:func:`evaluate_split` for each split (default: every test split) and seed (``envs``:
-    see there); ``views > 1``: :func:`ltl_agent.views.evaluate_views` instead (Symbol, a run
-    trained with renaming or commuted operands); ``training_maps``: see :func:`evaluate_split`."""
+    see there); ``views > 1``: :func:`ltl_agent.views.evaluate_views` instead (a run trained with
+    renaming or commuted operands); ``training_maps``: see :func:`evaluate_split`."""
     if num_envs < 1 or max_formulas < 0 or any(s < 0 for s in seeds) or not seeds:
         raise LtlAgentError(
             f"evaluation needs num_envs >= 1, max_formulas >= 0 and at least one seed, all seeds "
@@ -188,6 +198,10 @@ def evaluate(
     check_corpus(corpus, agent.spec.domain)
     if views != 1:
         from .views import check_views, evaluate_views
+
+        if training_maps:
+            raise LtlAgentError("training maps are a diagnostic of the single-view policy; "
+                                "give views = 1 with them")
 
         check_views(agent, views)
         return [evaluate_views(agent, corpus, s, views, seed, num_envs, max_formulas)

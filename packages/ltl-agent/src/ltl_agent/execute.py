@@ -78,7 +78,7 @@ def execute(
     """One episode of ``run``'s deterministic policy on the formula ``text`` (Spot syntax).
 
     ``horizon`` defaults to the run's; ``map_seed`` picks Craft's random maps (default 0), drawn
-    like an evaluation's: never a map training used (``novel_maps``). ``views > 1`` (Symbol):
+    like an evaluation's: never a map training used (``novel_maps``). ``views > 1``:
     the agent acts on that many views of the formula at once (:mod:`ltl_agent.views`). User
     errors (unreadable checkpoint, malformed formula, unknown proposition, another domain's
     formula, no accepted trace at the horizon, a map seed for Symbol, views the run cannot have)
@@ -109,8 +109,8 @@ def execute(
         env = make_env(corpus, _SPLIT, 1, model=agent.config.model, spec=agent.spec, seed=seed,
                        autoreset=False, **extra)
         agent.spec.check_compatible(EnvSpec.from_env(env))
-        ensemble = (ViewEnsemble(agent, corpus, _SPLIT, views, 1, seed) if views > 1
-                    else None)
+        ensemble = (ViewEnsemble(agent, corpus, _SPLIT, views, 1, seed, env_kwargs=extra)
+                    if views > 1 else None)
         return _episode(agent, env, record, domain, seed, ensemble)
 
 
@@ -137,7 +137,7 @@ def _episode(
 ) -> Execution:
     obs, info = env.reset(seed=seed)
     if ensemble is not None:
-        ensemble.reset(np.array([record.id]), seed=seed + 1)
+        ensemble.reset(np.array([record.id]), seed=seed + 1, episode_seed=seed)
     craft = domain.name == "craft"
     served = env.run_formula(0)
     alphabet = env.bank.alphabet

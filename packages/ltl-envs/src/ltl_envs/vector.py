@@ -50,6 +50,13 @@ formulas trains like many more that share its skeletons. ``perm[i, j]`` is the n
 ``j`` goes by in env ``i``'s episode; ``info["valuation"]``, the DFA and :meth:`formula` stay the
 original formula's.
 
+**Augmentation seeds.** Both augmentations draw from the episode seeds unless a reset passes
+``options={"augment_seeds": seeds}`` (one per environment, like a list ``seed``): then the
+renamings and operand orders come from those, and everything else (formulas, Craft's maps) still
+from the episode seeds. Environments with equal episode seeds and different augmentation seeds
+run one episode under different pictures: what a view ensemble (``ltl-agent eval --views``)
+needs, the same map in every view of a Craft formula.
+
 **Clock** (``clock=True``, not in the paper): the observation gains ``clock``, a one-hot int8
 ``(horizon + 1,)`` of the steps taken so far (index 0 at reset, ``horizon`` in a final
 observation). Success is judged at the horizon, and many hard LTLf formulas are satisfied only by
@@ -219,6 +226,7 @@ class FormulaVectorEnv(VectorEnv):
 
         self._seed = seed
         self._seeds: np.ndarray | None = None
+        self._augment: np.ndarray | None = None  # augmentation seeds, None: the episode seeds
         self._episode = np.zeros(n, dtype=np.uint64)
         self._sequential_counter = 0
         self._py_rng = np.random.default_rng(seed)
@@ -295,7 +303,7 @@ class FormulaVectorEnv(VectorEnv):
     def _draw_renamings(self, idx: np.ndarray) -> None:
         """A uniform permutation within each of :attr:`rename_groups` per starting episode."""
         k = self.domain.k
-        u = rng.draws(self._seeds[idx], self._episode[idx], rng.STREAM_RENAME, k)
+        u = rng.draws(self._augment_seeds(idx), self._episode[idx], rng.STREAM_RENAME, k)
         perm = np.tile(np.arange(k, dtype=np.int64), (idx.size, 1))
         for group in self.rename_groups:
             g = np.asarray(group, dtype=np.int64)
@@ -355,10 +363,17 @@ class FormulaVectorEnv(VectorEnv):
 
         ``seed=s`` seeds environment ``i`` with ``s + i`` (a list gives one seed per environment;
         seeds are in ``[0, 2**64)``) and restarts the episode counters, so the same seed replays
-        the same episodes.
+        the same episodes. ``options["augment_seeds"]`` (same forms as ``seed``): the seeds of the
+        renaming and operand-order draws instead of the episode seeds (module docstring), until
+        the next seeded reset.
         """
         n = self.num_envs
         seeds = checks.episode_seeds(seed, n)
+        augment = None if options is None else options.get("augment_seeds")
+        if augment is not None:
+            self._augment = np.asarray(checks.episode_seeds(augment, n), dtype=np.uint64)
+        elif seeds is not None:
+            self._augment = None
         if seeds is not None:
             self._seeds = np.asarray(seeds, dtype=np.uint64)
             self._episode[:] = 0
@@ -442,7 +457,8 @@ class FormulaVectorEnv(VectorEnv):
         self._needs_reset[idx] = False
         kinds, children, mask = self.bank.trees(pos, np.zeros(idx.size, dtype=np.int64))
         if self.commute_operands:
-            u = rng.draws(self._seeds[idx], self._episode[idx], rng.STREAM_COMMUTE, self.max_nodes)
+            u = rng.draws(self._augment_seeds(idx), self._episode[idx], rng.STREAM_COMMUTE,
+                          self.max_nodes)
             self._flip[idx] = (u & np.uint64(1)).astype(bool)
             children = self._commuted(kinds, children, self._flip[idx])
         self._kinds[idx] = kinds
@@ -451,6 +467,10 @@ class FormulaVectorEnv(VectorEnv):
         if self.rename_propositions:
             self._draw_renamings(idx)
         self._reset_world(idx)
+
+    def _augment_seeds(self, idx: np.ndarray) -> np.ndarray:
+        """The seeds the augmentations of environments ``idx`` draw from (see :meth:`reset`)."""
+        return (self._seeds if self._augment is None else self._augment)[idx]
 
     def _commuted(self, kinds: np.ndarray, children: np.ndarray, flip: np.ndarray) -> np.ndarray:
         """``children`` with the operands of the commutative nodes marked in ``flip`` swapped
