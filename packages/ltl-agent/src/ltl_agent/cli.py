@@ -338,6 +338,26 @@ def table(runs, splits, results_file, gap) -> None:
     click.echo(_run(markdown_table, results, list(splits) or None, gap), nl=False)
 
 
+@main.command()
+@click.argument("screen", type=click.Path(file_okay=False))
+@click.option("--against", "references", multiple=True, required=True,
+              type=click.Path(file_okay=False),
+              help="A reference run (repeat: e.g. the recipe's training seeds).")
+@click.option("--split", "splits", multiple=True, help="Columns (default: every split the "
+              "screen evaluates).")
+@click.option("--max-steps", type=click.IntRange(min=1), default=None,
+              help="Only evaluations up to this many env steps.")
+def compare(screen, references, splits, max_steps) -> None:
+    """A screen run's periodic evaluations against reference runs' at equal env steps
+    (markdown): its success, the references' range, and how often it is above / below all."""
+    from .compare import compare as compare_runs
+    from .compare import markdown
+
+    result = _run(compare_runs, Path(screen), [Path(r) for r in references],
+                  list(splits) or None, max_steps)
+    click.echo(markdown(result), nl=False)
+
+
 @main.command("config")
 def show_config() -> None:
     """Print every configuration field with its default and help."""
