@@ -204,6 +204,13 @@ CRAFT_RUNS = [
     Run("ours-rename-commute-clock-bank4096-val-vaux-s1", "craft", "ours", 1, CRAFT_STEPS,
         rename=True, commute=True, clock=True,
         settings=(*CRAFT_RECIPE["settings"], "violation_aux=1.0")),
+    # the two screens answer different failures: mix7 the families a constant sequence satisfies
+    # (`sequence` 0.14 at 6.1M against the recipe's 0.01 at 20M and 40M; evaluation seed 0),
+    # vaux the early violations (periodic test-1-10 above all three recipe seeds at 5 of its
+    # first 8 evaluations; its `sequence` 0.01 at 6.5M): both at once
+    Run("ours-rename-commute-clock-bank4096-val-mix7-vaux-s1", "craft", "ours", 1, CRAFT_STEPS,
+        mix="craft-easy", rename=True, commute=True, clock=True,
+        settings=(*CRAFT_RECIPE["settings"], "curriculum_start=7", "violation_aux=1.0")),
     Run("ours-rename-commute-clock-s2", "craft", "ours", 2, CRAFT_STEPS, rename=True,
         commute=True, clock=True),
     Run("no-structure-s1", "craft", "no-structure", 1, CRAFT_STEPS),
