@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .errors import MetricsError
-from .metrics import read_metrics
+from .metrics import periodic_success
 
 
 @dataclass
@@ -35,16 +35,9 @@ class Comparison:
 def periodic(run: Path) -> dict[tuple[int, str], float]:
     """(env steps, split) -> success of ``run``'s periodic evaluations, averaged over the
     evaluation seeds of that step if there are several."""
-    path = Path(run) / "eval.csv"
-    if not path.is_file():
-        raise MetricsError(f"{run}: no eval.csv (periodic evaluations: train with "
-                           "eval_interval > 0)")
     acc: dict[tuple[int, str], list[float]] = defaultdict(list)
-    for row in read_metrics(path)[0]:
-        try:
-            acc[int(row["env_steps"]), row["split"]].append(float(row["success"]))
-        except (KeyError, ValueError):
-            raise MetricsError(f"{path}: a row without a split or numeric success") from None
+    for split, steps, success in periodic_success(run):
+        acc[steps, split].append(success)
     return {k: sum(v) / len(v) for k, v in acc.items()}
 
 

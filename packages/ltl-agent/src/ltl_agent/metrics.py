@@ -145,6 +145,22 @@ def read_metrics(path: Path, lenient: bool = False) -> tuple[list[dict[str, str]
     return good, dropped
 
 
+def periodic_success(run: Path) -> list[tuple[str, int, float]]:
+    """(split, env steps, success) of each periodic evaluation in ``run``'s ``eval.csv``, in
+    file order: what learning curves and screens (``ltl-agent plot`` / ``compare``) read."""
+    path = Path(run) / "eval.csv"
+    if not path.is_file():
+        raise MetricsError(f"{run}: no eval.csv (is it a training run directory, trained with "
+                           "periodic evaluations?)")
+    out = []
+    for line, row in enumerate(read_metrics(path)[0], start=2):
+        try:
+            out.append((row["split"], int(row["env_steps"]), float(row["success"])))
+        except (KeyError, ValueError):
+            raise MetricsError(f"{path}, row {line}: no split or numeric success") from None
+    return out
+
+
 def _well_formed(row: dict[str, Any], fields: list[str]) -> bool:
     if None in row or any(row.get(k) is None for k in fields):  # too many / too few columns
         return False

@@ -9,9 +9,9 @@ import numpy as np
 
 from ltl_datagen.files import atomic_write
 
-from .errors import CheckpointError, MetricsError
+from .errors import CheckpointError
 from .files import check_writable
-from .metrics import read_metrics
+from .metrics import periodic_success
 
 
 def plot_runs(
@@ -36,21 +36,14 @@ def plot_runs(
     curves: dict[str, dict[str, tuple[list[float], list[float]]]] = defaultdict(dict)
     seen: set[str] = set()
     for run, label in zip(runs, labels):
-        path = Path(run) / "eval.csv"
-        if not path.is_file():
-            raise CheckpointError(f"{run}: no eval.csv (is it a training run directory?)")
         per: dict[str, tuple[list[float], list[float]]] = defaultdict(lambda: ([], []))
-        rows, _ = read_metrics(path)
-        for line, row in enumerate(rows, start=2):
-            seen.add(row["split"])
-            if splits and row["split"] not in splits:
+        for split, steps, success in periodic_success(Path(run)):
+            seen.add(split)
+            if splits and split not in splits:
                 continue
-            xs, ys = per[row["split"]]
-            try:
-                xs.append(float(row["env_steps"]))
-                ys.append(float(row["success"]))
-            except (KeyError, ValueError):
-                raise MetricsError(f"{path}, row {line}: no numeric success") from None
+            xs, ys = per[split]
+            xs.append(float(steps))
+            ys.append(success)
         for split, xy in per.items():
             curves[split][label] = xy
     if not curves:
