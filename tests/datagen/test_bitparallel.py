@@ -96,21 +96,33 @@ def test_an_empty_batch_has_no_constant_answers():
     assert batch_constant_accepted(empty, SYMBOL, 15).shape == (0,)
 
 
+@pytest.mark.parametrize("one_pass_trees", [0, 2048])
 @pytest.mark.parametrize("horizon", [1, 2, 4, 15, 31])
-def test_constant_prefilter_equals_the_exact_check_at_every_horizon(horizon, monkeypatch):
-    """All-false/all-true first on the batch as it is, the rest renumbered and in chunks: the
-    answer is still "some constant trace over the domain satisfies the tree", tree by tree."""
+def test_constant_prefilter_equals_the_exact_check_at_every_horizon(
+    horizon, one_pass_trees, monkeypatch
+):
+    """All-false/all-true first on the batch as it is, the rest renumbered and in chunks, or (a
+    small batch over few propositions) every constant in one pass: the answer is still "some
+    constant trace over the domain satisfies the tree", tree by tree."""
     from ltl_datagen import bitparallel
     from ltl_datagen.domains import Domain
 
     one = Domain("one", ("a",), SYMBOL.unary_ops, SYMBOL.binary_ops)  # more operators than letters
     monkeypatch.setattr(bitparallel, "_EVAL_BYTES", 4 * 20 * 32 * 7)  # chunks of 7 trees
+    monkeypatch.setattr(bitparallel, "_ONE_PASS_TREES", one_pass_trees)  # 0: never one pass
+    calls = []
+    real = bitparallel._other_constants_accepted
+    monkeypatch.setattr(bitparallel, "_other_constants_accepted",
+                        lambda *a: calls.append(1) or real(*a))
     for domain in (SYMBOL, CRAFT, one):
         rng = np.random.default_rng(horizon)
         batch = sample_trees(rng.integers(1, 21, 400), domain, rng)
         full = evaluate(batch, constant_traces(domain, horizon), horizon, domain).any(axis=1)
+        calls.clear()
         got = bitparallel.batch_constant_accepted(batch, domain, horizon)
         assert got.dtype == bool and np.array_equal(got, full), domain.name
+        # Craft's 512 constants always take the two passes; the others follow the setting
+        assert bool(calls) == (domain is CRAFT or not one_pass_trees), domain.name
 
 
 def test_constant_prefilter_finds_each_kind_of_constant_by_hand():

@@ -152,18 +152,23 @@ def test_rejections_are_cached_by_renaming_and_never_change_the_verdict():
     assert not judge(parse(TEN), SYMBOL, CFG).cached  # accepted formulas are never cached
 
 
-def test_sorting_operands_after_a_renaming_is_spots_canonical_form():
-    """pattern_key skips Spot's round trip: on canonical formulas with renamed propositions,
-    re-sorting the operands of & and | gives exactly what canonicalize would."""
+def test_pattern_key_is_the_printed_formula_with_its_propositions_renamed():
+    """The key renames printed words, so it must rename exactly the propositions (operators,
+    ``X[!]``, ``true`` untouched): then two formulas with one key are renamings of each other,
+    which is what lets one rejection answer for both."""
     from ltl_datagen.formula import Formula
+    from ltl_datagen.hardness import pattern_key
     from ltl_datagen.trees import sample_trees
 
     rng = np.random.default_rng(11)
     batch = sample_trees(rng.integers(3, 16, 400), SYMBOL, rng)
-    swap = {p: Formula("ap", (), q) for p, q in zip("abcde", "ecadb")}
-    for i in range(len(batch)):
-        f = batch.to_formula(i, SYMBOL).canonicalize().replace_ap(swap)
-        assert str(f.sort_operands()) == str(f.canonicalize()), f
+    formulas = [batch.to_formula(i, SYMBOL).canonicalize() for i in range(len(batch))]
+    formulas += [parse("X[!] c & (true U (d | X[!] X d))"), parse("gold U (X wood & workbench)")]
+    for f in formulas:
+        order = [n.name for n in f.walk() if n.is_ap]
+        first = list(dict.fromkeys(order))  # pre-order = printed order for our printer
+        renamed = f.replace_ap({p: Formula("ap", (), f"p{i}") for i, p in enumerate(first)})
+        assert pattern_key(f) == pattern_key(f, str(f)) == str(renamed), f
 
 
 def test_a_memory_cap_is_never_remembered_and_other_reasons_are():

@@ -129,7 +129,14 @@ def batch_constant_accepted(batch: TreeBatch, domain: Domain, horizon: int) -> n
     renaming of propositions, so they need no renumbering, and they satisfy about 94% of random
     Symbol trees (measured), which then cost nothing more. Only the rest go through
     :func:`_other_constants_accepted`.
+
+    A small batch over few propositions (a mutant batch: 30 trees) is evaluated on all
+    ``2**k`` constants in one pass instead: there the per-operation overhead of a second pass
+    costs more than the traces it saves (Symbol, 30 trees: 2.6 -> 1.7 ms; 2,048 trees: 6.2 ->
+    5.2 ms; 8,192: 12.8 -> 15.5 ms, so large batches keep the two passes).
     """
+    if len(batch) <= _ONE_PASS_TREES and (1 << domain.k) <= _ONE_PASS_CONSTANTS:
+        return evaluate(batch, constant_traces(domain, horizon), horizon, domain).any(axis=1)
     extremes = np.zeros((2, domain.k), dtype=_DTYPE)
     extremes[1] = (1 << horizon) - 1
     hit = evaluate(batch, extremes, horizon, domain).any(axis=1)
@@ -181,3 +188,7 @@ def _renumbered(batch: TreeBatch, k: int) -> tuple[TreeBatch, int]:
 
 #: Bytes of truth values one evaluation of the constant check holds at once (trees are chunked).
 _EVAL_BYTES = 64 << 20
+#: Up to this many trees over at most this many constant traces, :func:`batch_constant_accepted`
+#: evaluates every constant in one pass (measured crossover between 2,048 and 8,192 Symbol trees).
+_ONE_PASS_TREES = 2048
+_ONE_PASS_CONSTANTS = 64

@@ -251,23 +251,6 @@ class Formula:
 
         return _from_spot(spot.formula(str(self)))
 
-    def sort_operands(self) -> Formula:
-        """The same tree with the operands of every ``&``/``|`` chain sorted by printed form.
-
-        On a canonical formula whose propositions were renamed this is what :meth:`canonicalize`
-        gives (a bijective renaming enables none of Spot's identities; only the operand order
-        changes), without the round trip through Spot.
-        """
-        if self.is_ap or not self.children:
-            return self
-        if self.op in _NARY:
-            parts = sorted((c.sort_operands() for c in _chain_operands(self, self.op)), key=str)
-            tree = parts[0]
-            for part in parts[1:]:
-                tree = Formula(self.op, (tree, part))
-            return tree
-        return Formula(self.op, tuple(c.sort_operands() for c in self.children))
-
     def skeleton(self) -> str:
         """The formula with every proposition blanked, invariant under reordering ``&``/``|``.
 

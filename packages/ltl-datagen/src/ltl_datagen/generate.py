@@ -236,7 +236,7 @@ def run_task(
         if canon in exclude or (exclude_skeletons and f.skeleton() in exclude_skeletons):
             stats["excluded: formula or skeleton in train"] += 1
             continue
-        verdict = judge(f, domain, hard, constant_checked=hard.reject_constant)
+        verdict = judge(f, domain, hard, constant_checked=hard.reject_constant, text=canon)
         stats["cached_rejections" if verdict.cached else "spot_calls"] += 1
         timing["spot_and_count_s"] += time.perf_counter() - ts
         if not verdict.accepted:

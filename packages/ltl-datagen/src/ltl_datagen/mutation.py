@@ -170,7 +170,8 @@ def find_partner(
         b, canon = f_raw.canonical_pair()  # printed canonical tree = canonical string
         if canon == a_canon or canon in seen or not lo <= b.size <= hi:
             continue
-        vb = judge(b, domain, hardness, constant_checked=batched and hardness.reject_constant)
+        vb = judge(b, domain, hardness, constant_checked=batched and hardness.reject_constant,
+                   text=canon)
         counter = "cached_rejections" if vb.cached else "spot_calls"
         stats[counter] = stats.get(counter, 0) + 1
         if not vb.accepted:
