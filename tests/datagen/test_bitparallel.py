@@ -13,7 +13,8 @@ def _sets(trace, domain):
     return [{p for i, p in enumerate(domain.propositions) if (v >> i) & 1} for v in trace]
 
 
-@pytest.mark.parametrize("horizon", [1, 2, 7, 15])
+# 1, 2, 7, 15, 20, 31: 32, 21, 8, 4, 3 and 2 traces per 64-bit word, some words part-filled
+@pytest.mark.parametrize("horizon", [1, 2, 7, 15, 20, 31])
 def test_bitparallel_matches_direct_semantics(horizon):
     rng = np.random.default_rng(horizon)
     batch = sample_trees(rng.integers(1, 16, 200), SYMBOL, rng)

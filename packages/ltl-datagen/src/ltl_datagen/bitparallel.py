@@ -50,13 +50,28 @@ def evaluate(batch: TreeBatch, masks: np.ndarray, horizon: int, domain: Domain) 
     Trees are visited largest first, so the trees alive at a pre-order column are a prefix of
     that order and padding columns cost nothing; each operator reads only its own children's
     rows. (Measured: about half the time of evaluating every column of every tree.)
+
+    Traces travel packed: ``64 // (horizon + 1)`` of them per 64-bit word (4 at T = 15), each in
+    a lane of ``horizon`` bits with one zero guard bit above it. Every rule stays exact per lane:
+    ``&``, ``|`` and ``!`` (xor with the lane masks) are bitwise, ``X`` shifts a lane's top bit
+    into its guard bit and masks it off, and the addition inside ``U`` carries at most into the
+    guard bit (two ``horizon``-bit numbers sum below ``2**(horizon + 1)``), never into the next
+    lane. So a word costs what a trace did, for a quarter of the rows.
     """
     if not 1 <= horizon <= 31:
         raise ValueError("bit-parallel evaluation supports horizons 1..31")
     n, width = batch.arity.shape
     r = masks.shape[0]
-    full = _DTYPE((1 << horizon) - 1)
-    one = _DTYPE(1)
+    lanes, lane_shift, full, ones = _lanes(horizon)
+    words = -(-r // lanes)
+    # trace j -> word j // lanes, lane j % lanes: (k, words) packed proposition masks
+    padded = np.zeros((words * lanes, masks.shape[1]), dtype=np.uint64)
+    padded[:r] = masks
+    shifts = np.arange(lanes, dtype=np.uint64) * np.uint64(lane_shift)
+    masks_t = np.ascontiguousarray(
+        np.bitwise_or.reduce(padded.reshape(words, lanes, -1) << shifts[None, :, None], axis=1).T
+    )
+    one = np.uint64(1)
     order = np.argsort(-batch.n_nodes.astype(np.int64), kind="stable")
     # Node (tree j of the sorted order, column t) is row t * n + j of one flat value table, so
     # every read and write is a 1-D take/put of whole rows (much cheaper than 2-D fancy indexing).
@@ -66,10 +81,9 @@ def evaluate(batch: TreeBatch, masks: np.ndarray, horizon: int, domain: Domain) 
     label_all = np.ascontiguousarray(batch.label[order].T).astype(np.int64)
     left_all = batch.left[order].T.astype(np.int64, order="C") * n + base
     right_all = batch.right[order].T.astype(np.int64, order="C") * n + base
-    val = np.zeros((width * n, r), dtype=_DTYPE)
+    val = np.zeros((width * n, words), dtype=np.uint64)
     un = {op: i for i, op in enumerate(domain.unary_ops)}
     bi = {op: i for i, op in enumerate(domain.binary_ops)}
-    masks_t = np.ascontiguousarray(masks.T)  # (k, R)
     live = np.arange(width)[:, None] < batch.n_nodes[order][None, :]
     alive = live.sum(axis=1)  # trees with a node in each column: a prefix of the order
     col, tree = np.nonzero((arity_all == 0) & live)  # every proposition node, all at once
@@ -90,7 +104,7 @@ def evaluate(batch: TreeBatch, masks: np.ndarray, horizon: int, domain: Domain) 
             if op == "!":
                 out[sel] = a ^ full
             elif op == "X":
-                out[sel] = ((a << one) | one) & full
+                out[sel] = ((a << one) | ones) & full
             elif op == "F":
                 out[sel] = _until(full, a, full)
             elif op == "G":
@@ -111,15 +125,27 @@ def evaluate(batch: TreeBatch, masks: np.ndarray, horizon: int, domain: Domain) 
                 out[sel] = _until(a, b, full)
             else:
                 raise ValueError(f"no bit-parallel rule for {op!r}")
-    top = _DTYPE(1 << (horizon - 1))
+    # position 0 of trace (word w, lane l) is bit horizon - 1 of its lane
+    tops = shifts + np.uint64(horizon - 1)
+    bits = (val[:n, :, None] >> tops[None, None, :]) & one  # (n, words, lanes)
     result = np.empty((n, r), dtype=bool)
-    result[order] = (val[:n] & top) != 0
+    result[order] = bits.reshape(n, words * lanes)[:, :r] != 0
     return result
+
+
+def _lanes(horizon: int) -> tuple[int, int, np.uint64, np.uint64]:
+    """``(lanes per word, lane width, every lane's value bits, every lane's lowest bit)``."""
+    width = horizon + 1  # the value bits and one zero guard bit
+    lanes = 64 // width
+    lane_bits = (1 << horizon) - 1
+    full = sum(lane_bits << (i * width) for i in range(lanes))
+    ones = sum(1 << (i * width) for i in range(lanes))
+    return lanes, width, np.uint64(full), np.uint64(ones)
 
 
 def _until(x: np.ndarray, y: np.ndarray, full) -> np.ndarray:
     a = x | y
-    return (((a + y) ^ a ^ y) >> _DTYPE(1)) & full
+    return (((a + y) ^ a ^ y) >> np.uint64(1)) & full
 
 
 def batch_constant_accepted(batch: TreeBatch, domain: Domain, horizon: int) -> np.ndarray:
