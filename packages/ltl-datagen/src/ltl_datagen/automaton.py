@@ -303,25 +303,31 @@ def _letters(masks: list[np.ndarray], width: int) -> tuple[np.ndarray, np.ndarra
     """Group valuations no edge condition tells apart: ``(letter of each valuation, first
     valuation of each letter)``.
 
-    Refined one distinct condition at a time, so memory stays O(valuations) whatever the number
-    of states. Letters are numbered by their first valuation, so a breadth-first numbering over
-    letters equals one over valuations. Craft formulas with their closer twins have up to 2**18
-    valuations but only a handful of letters; everything after this runs on the letters.
+    Refined by up to 62 distinct conditions at a time: a valuation's bits under them are one
+    int64 signature, and the classes so far times the signatures' ranks are the new classes
+    (three sorts for a chunk instead of one per condition). Memory stays O(valuations) whatever
+    the number of states. Letters are numbered by their first valuation, so a breadth-first
+    numbering over letters equals one over valuations. Craft formulas with their closer twins
+    have up to 2**18 valuations but only a handful of letters; everything after this runs on the
+    letters.
     """
     ids = np.zeros(width, dtype=np.int64)
-    seen: set[bytes] = set()
-    for mask in masks:
-        key = np.packbits(mask).tobytes()
-        if key in seen:
-            continue
-        seen.add(key)
-        _, ids = np.unique(ids * 2 + mask, return_inverse=True)
+    distinct = list({np.packbits(mask).tobytes(): mask for mask in masks}.values())
+    for lo in range(0, len(distinct), _LETTER_CHUNK):
+        chunk = np.stack(distinct[lo : lo + _LETTER_CHUNK]).astype(np.int64)
+        signature = (chunk << np.arange(len(chunk), dtype=np.int64)[:, None]).sum(axis=0)
+        _, rank = np.unique(signature, return_inverse=True)
+        _, ids = np.unique(ids * (int(rank.max()) + 1) + rank.reshape(-1), return_inverse=True)
         ids = ids.reshape(-1)
     _, first, inv = np.unique(ids, return_index=True, return_inverse=True)
     order = np.argsort(first, kind="stable")
     rank = np.empty(len(order), dtype=np.int64)
     rank[order] = np.arange(len(order))
     return rank[inv.reshape(-1)], first[order]
+
+
+#: Conditions per refinement step of :func:`_letters` (bits of one non-negative int64).
+_LETTER_CHUNK = 62
 
 
 def _eval_bdd(cond, var_to_bit: dict[int, int], bits: np.ndarray, memo: dict) -> np.ndarray:
