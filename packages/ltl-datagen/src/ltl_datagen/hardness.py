@@ -87,7 +87,7 @@ def pattern_key(formula: Formula, text: str | None = None) -> str:
     two formulas with one key are renamings of each other. ``text``: ``str(formula)`` when the
     caller has it. The renaming works on the printed words, and the operands are not sorted
     again after it: 10 times cheaper than renaming the tree and re-sorting it (9 against 90 us a
-    Symbol candidate), for about 5% fewer hits (measured on 40 training tasks).
+    Symbol candidate), for about 5% fewer hits (measured on 30 training tasks).
     """
     names: dict[str, str] = {}
 
