@@ -126,17 +126,23 @@ def test_constant_prefilter_equals_the_exact_check_at_every_horizon(
         assert bool(calls) == (domain is CRAFT or not one_pass_trees), domain.name
 
 
-def test_constant_prefilter_finds_each_kind_of_constant_by_hand():
-    from ltl_datagen.bitparallel import batch_constant_accepted
+@pytest.mark.parametrize("one_pass_trees", [0, 2048])
+def test_constant_prefilter_finds_each_kind_of_constant_by_hand(one_pass_trees, monkeypatch):
+    from ltl_datagen import bitparallel
     from ltl_datagen.formula import parse
     from ltl_datagen.trees import formulas_to_batch
 
+    monkeypatch.setattr(bitparallel, "_ONE_PASS_TREES", one_pass_trees)  # 0: the two passes
     texts = {
         "G !a & G !e": True,  # all-false only
         "G a & G (b & c)": True,  # all-true only
         "G (a & !d) & F e": True,  # neither: a and e held, d never
+        # the ends of the second pass's range of constants (after renumbering, over the batch's
+        # 3 propositions at most): the lowest proposition alone, and all but the lowest
+        "G (a & !b & !c)": True,
+        "G (!a & b & c)": True,
         "a & X !a": False,  # no constant
         "G (a & !a)": False,
     }
     batch = formulas_to_batch([parse(t) for t in texts], SYMBOL)
-    assert batch_constant_accepted(batch, SYMBOL, 15).tolist() == list(texts.values())
+    assert bitparallel.batch_constant_accepted(batch, SYMBOL, 15).tolist() == list(texts.values())
