@@ -304,18 +304,19 @@ def _letters(masks: list[np.ndarray], width: int) -> tuple[np.ndarray, np.ndarra
     valuation of each letter)``.
 
     Refined by up to 62 distinct conditions at a time: a valuation's bits under them are one
-    int64 signature, and the classes so far times the signatures' ranks are the new classes
-    (three sorts for a chunk instead of one per condition). Memory stays O(valuations) whatever
-    the number of states. Letters are numbered by their first valuation, so a breadth-first
-    numbering over letters equals one over valuations. Craft formulas with their closer twins
-    have up to 2**18 valuations but only a handful of letters; everything after this runs on the
-    letters.
+    int64 signature (built in place), and the classes so far times the signatures' ranks are the
+    new classes: two sorts per chunk instead of one per condition. Memory stays O(valuations)
+    whatever the number of states. Letters are numbered by their first valuation, so a
+    breadth-first numbering over letters equals one over valuations. Craft formulas with their
+    closer twins have up to 2**18 valuations but only a handful of letters; everything after
+    this runs on the letters.
     """
     ids = np.zeros(width, dtype=np.int64)
     distinct = list({np.packbits(mask).tobytes(): mask for mask in masks}.values())
     for lo in range(0, len(distinct), _LETTER_CHUNK):
-        chunk = np.stack(distinct[lo : lo + _LETTER_CHUNK]).astype(np.int64)
-        signature = (chunk << np.arange(len(chunk), dtype=np.int64)[:, None]).sum(axis=0)
+        signature = np.zeros(width, dtype=np.int64)
+        for bit, mask in enumerate(distinct[lo : lo + _LETTER_CHUNK]):
+            np.bitwise_or(signature, np.int64(1 << bit), out=signature, where=mask)
         _, rank = np.unique(signature, return_inverse=True)
         _, ids = np.unique(ids * (int(rank.max()) + 1) + rank.reshape(-1), return_inverse=True)
         ids = ids.reshape(-1)
