@@ -637,3 +637,33 @@ def test_the_edge_table_cap_admits_exactly_its_size(monkeypatch):
     monkeypatch.setattr(automaton, "_eval_bdd", at_the_cap)
     automaton._spot_to_dfa(spot.formula("G (a -> X b) & F c"), ("a", "b", "c"))
     assert len(checks) > 3
+
+
+@pytest.mark.parametrize("kind", ["random", "indicator"])
+@pytest.mark.parametrize("n_masks", [1, 5, 62, 63, 130])
+def test_letters_are_the_classes_of_valuations_no_condition_tells_apart(n_masks, kind):
+    """``_letters`` against its definition, by brute force over each valuation's bits.
+
+    130 conditions take three refinement chunks of 62; repeated and complementary masks check
+    that duplicates are merged and that a chunk's classes refine, not replace, the earlier ones.
+    Each valuation belongs to one of 140 buckets and each mask is a function of the bucket, so
+    letters group many valuations. "indicator" masks (bucket == j) are each the only one that
+    tells bucket j apart, so a condition skipped at a chunk's edge changes the letters.
+    """
+    from ltl_datagen.automaton import _letters
+
+    rng = np.random.default_rng(n_masks)
+    width = 512
+    bucket = rng.integers(0, 140, size=width)
+    if kind == "random":
+        masks = [rng.random(140)[bucket] < 0.5 for _ in range(n_masks)]
+    else:
+        masks = [bucket == j for j in range(n_masks)]
+    masks += [masks[0].copy(), ~masks[-1]]
+    letter_of, first = _letters(masks, width)
+
+    signature = [tuple(bool(m[v]) for m in masks) for v in range(width)]
+    by_signature: dict[tuple, int] = {}
+    expected = np.array([by_signature.setdefault(s, len(by_signature)) for s in signature])
+    assert np.array_equal(letter_of, expected)  # same classes, numbered by first valuation
+    assert first.tolist() == [signature.index(s) for s in by_signature]
