@@ -211,6 +211,14 @@ CRAFT_RUNS = [
     Run("ours-rename-commute-clock-bank4096-val-mix7-vaux-s1", "craft", "ours", 1, CRAFT_STEPS,
         mix="craft-easy", rename=True, commute=True, clock=True,
         settings=(*CRAFT_RECIPE["settings"], "curriculum_start=7", "violation_aux=1.0")),
+    # vaux seed 1 was above all three recipe seeds on the periodic test-1-10 at 16 of its first
+    # 22 evaluations (to 16.9M): its second and third seeds, to tell that from the seeds' spread
+    Run("ours-rename-commute-clock-bank4096-val-vaux-s2", "craft", "ours", 2, CRAFT_STEPS,
+        rename=True, commute=True, clock=True,
+        settings=(*CRAFT_RECIPE["settings"], "violation_aux=1.0")),
+    Run("ours-rename-commute-clock-bank4096-val-vaux-s3", "craft", "ours", 3, CRAFT_STEPS,
+        rename=True, commute=True, clock=True,
+        settings=(*CRAFT_RECIPE["settings"], "violation_aux=1.0")),
     Run("ours-rename-commute-clock-s2", "craft", "ours", 2, CRAFT_STEPS, rename=True,
         commute=True, clock=True),
     Run("no-structure-s1", "craft", "no-structure", 1, CRAFT_STEPS),
