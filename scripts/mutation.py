@@ -135,13 +135,19 @@ DEFAULT_SKIP: tuple[str, ...] = ()
 
 
 def load_equivalents() -> dict[str, dict[str, str]]:
-    """``{module: {mutant name: reason}}`` from the reviewed list."""
+    """``{module: {mutant name: its changed line}}`` from the reviewed list.
+
+    The changed line is kept because mutmut numbers a function's mutants in order: an edit to the
+    function renumbers them, and the name of a reviewed equivalent can then belong to another
+    mutant, which must not be excused by the old review (:func:`run_one` compares the lines).
+    """
     data = tomllib.loads(EQUIVALENTS.read_text(encoding="utf-8")) if EQUIVALENTS.exists() else {}
     out: dict[str, dict[str, str]] = {}
     for e in data.get("equivalent", []):
-        if not e.get("reason", "").strip():
-            raise SystemExit(f"{EQUIVALENTS}: {e.get('mutant')} has no reason; give one line")
-        out.setdefault(e["module"], {})[e["mutant"]] = e["reason"]
+        for key in ("reason", "change"):
+            if not e.get(key, "").strip():
+                raise SystemExit(f"{EQUIVALENTS}: {e.get('mutant')} has no {key}; give one line")
+        out.setdefault(e["module"], {})[e["mutant"]] = e["change"].strip()
     return out
 
 
@@ -165,11 +171,14 @@ def meta_file(ws: Path, t: Target) -> Path:
 
 def fingerprint(t: Target) -> str:
     """SHA-256 over what a module's verdicts depend on: its package source, the tests, this
-    script (which writes the mutmut configuration) and the pytest configuration."""
+    script (which writes the mutmut configuration) and the pytest configuration. Not the list of
+    reviewed equivalents, which no test reads: reviewing a finished run's survivors must not
+    make ``--resume`` start it over."""
     h = hashlib.sha256()
     package = ROOT / t.src / t.module.split("/")[0]
     files = [package / f for f in _files(package)] + [ROOT / "tests" / f
-                                                       for f in _files(ROOT / "tests", "*")]
+                                                       for f in _files(ROOT / "tests", "*")
+                                                       if ROOT / "tests" / f != EQUIVALENTS]
     for f in [*files, Path(__file__).resolve(), ROOT / "pyproject.toml"]:
         h.update(str(f.relative_to(ROOT)).encode() + b"\0" + f.read_bytes() + b"\0")
     return h.hexdigest()
@@ -249,6 +258,13 @@ def show(ws: Path, mutant: str) -> str:
     return "\n".join("        " + x for x in lines[:6])
 
 
+def changed_line(ws: Path, mutant: str) -> str:
+    """The first line the mutant adds, stripped (the ``change`` of a listed equivalent)."""
+    added = [x.strip()[1:].strip() for x in show(ws, mutant).splitlines()
+             if x.strip().startswith("+")]
+    return added[0] if added else ""
+
+
 def run_one(
     name: str, t: Target, equivalents: dict[str, str], verbose: bool, children: int = 1,
     resume: bool = False, retest: bool = False,
@@ -289,8 +305,10 @@ def run_one(
     codes = results(ws, t)
     killed = sorted(k for k, v in codes.items() if v in KILLED)
     alive = sorted(k for k, v in codes.items() if v not in KILLED)
-    equivalent = [k for k in alive if k in equivalents]
-    survivors = [k for k in alive if k not in equivalents]
+    listed = {k: changed_line(ws, k) for k in alive if k in equivalents}
+    moved = sorted(k for k, line in listed.items() if line != equivalents[k])
+    equivalent = [k for k in listed if k not in moved]
+    survivors = [k for k in alive if k not in equivalent]
     stale = sorted(set(equivalents) - set(alive))
     scored = len(codes) - len(equivalent)
     score = len(killed) / scored if scored else 1.0
@@ -303,12 +321,15 @@ def run_one(
         print(f"    surviving: {k} ({status})")
         if verbose:
             print(show(ws, k))
+    for k in moved:
+        print(f"    listed as equivalent for another change (renumbered after an edit): {k} is "
+              f"now `{listed[k]}`, not `{equivalents[k]}`; review {EQUIVALENTS.name}")
     for k in stale:
         print(f"    listed as equivalent but not surviving now (killed, or renumbered after an "
               f"edit): {k}; review {EQUIVALENTS.name}")
     return {"module": name, "mutants": len(codes), "killed": len(killed),
             "equivalent": len(equivalent), "surviving": survivors, "score": score,
-            "seconds": round(seconds, 1), "stale": stale}
+            "seconds": round(seconds, 1), "stale": stale, "moved": moved}
 
 
 def _positive(text: str) -> int:
