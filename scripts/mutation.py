@@ -9,7 +9,8 @@ module takes minutes, not the whole suite per mutant.
 
 A mutant survives when no fast test fails. Some survivors cannot be killed because they do not
 change behaviour (equivalent mutants); each is listed in ``tests/mutation-equivalent.toml`` with a
-one-line reason and left out of the score. The score of a module is
+one-line reason and the exact line the mutant adds (``change``: ``mutmut show`` prints it), and
+left out of the score while the mutant of that name still adds that line. The score of a module is
 ``killed / (mutants - listed equivalents)``; the target is 90% per module.
 
 Usage::
