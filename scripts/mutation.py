@@ -250,19 +250,22 @@ def results(ws: Path, t: Target) -> dict[str, int | None]:
     return {k: v for k, v in codes.items() if any(fnmatch.fnmatchcase(k, p) for p in pats)}
 
 
-def show(ws: Path, mutant: str) -> str:
-    """The mutant's diff, without its header lines."""
+def diff_lines(ws: Path, mutant: str) -> list[str]:
+    """The removed and added lines of the mutant's diff (``mutmut show``), headers left out."""
     out = subprocess.run([sys.executable, "-m", "mutmut", "show", mutant], cwd=ws,
                          capture_output=True, text=True).stdout
-    lines = [x for x in out.splitlines() if x.startswith(("+", "-"))
-             and not x.startswith(("+++", "---"))]
-    return "\n".join("        " + x for x in lines[:6])
+    return [x for x in out.splitlines() if x.startswith(("+", "-"))
+            and not x.startswith(("+++", "---"))]
+
+
+def show(ws: Path, mutant: str) -> str:
+    """The mutant's diff, without its header lines, indented for the report."""
+    return "\n".join("        " + x for x in diff_lines(ws, mutant)[:6])
 
 
 def changed_line(ws: Path, mutant: str) -> str:
     """The first line the mutant adds, stripped (the ``change`` of a listed equivalent)."""
-    added = [x.strip()[1:].strip() for x in show(ws, mutant).splitlines()
-             if x.strip().startswith("+")]
+    added = [x[1:].strip() for x in diff_lines(ws, mutant) if x.startswith("+")]
     return added[0] if added else ""
 
 
@@ -308,7 +311,7 @@ def run_one(
     alive = sorted(k for k, v in codes.items() if v not in KILLED)
     listed = {k: changed_line(ws, k) for k in alive if k in equivalents}
     moved = sorted(k for k, line in listed.items() if line != equivalents[k])
-    equivalent = [k for k in listed if k not in moved]
+    equivalent = set(listed) - set(moved)
     survivors = [k for k in alive if k not in equivalent]
     stale = sorted(set(equivalents) - set(alive))
     scored = len(codes) - len(equivalent)
