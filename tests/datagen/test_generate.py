@@ -496,3 +496,26 @@ def test_rejections_shared_between_workers_change_speed_only(tmp_path, monkeypat
     assert pool.known_rejections(ShardStore(tmp_path / "p", cfg, False), (11, 15)) is None
     assert pool.known_rejections(ShardStore(tmp_path / "q", cfg, False), (1, 10)) is not None
     assert generate.TaskPool("loky", 1).rejections is None  # inline: one memory already
+
+
+def test_the_sampled_prefilter_changes_speed_only(monkeypatch):
+    """Tasks with and without the sampled ratio pre-filter accept the same formulas and reject
+    the same number for each reason; with it, fewer candidates reach Spot."""
+    from ltl_datagen import hardness, mutation
+
+    cfg = GenerationConfig(seed=11, batch_size=4096)
+    train = cfg.splits()[0]
+    monkeypatch.setattr(hardness, "_REJECTED", {})
+    fast = [run_task(cfg, train, 0, t) for t in range(3)]
+    off = lambda batch, domain, config: np.zeros(len(batch), dtype=bool)
+    monkeypatch.setattr(generate, "sampled_too_easy", off)
+    monkeypatch.setattr(mutation, "sampled_too_easy", off)
+    monkeypatch.setattr(hardness, "_REJECTED", {})
+    exact = [run_task(cfg, train, 0, t) for t in range(3)]
+    for a, b in zip(fast, exact):
+        assert a["items"] == b["items"]
+        for key in ("hard", "rejected: acceptance ratio too high", "rejected: trivial automaton"):
+            assert a["stats"].get(key) == b["stats"].get(key)
+    assert sum(a["stats"]["sampled_rejections"] for a in fast) > 0
+    spot = lambda runs: sum(r["stats"]["spot_calls"] for r in runs)
+    assert spot(fast) < spot(exact)

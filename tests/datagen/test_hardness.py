@@ -292,3 +292,58 @@ def test_skipping_the_automatons_constant_check_after_the_prefilter_changes_no_v
         f = batch.to_formula(int(i), domain).canonicalize()
         full, skipped = _judge(f, domain, CFG), _judge(f, domain, CFG, constant_checked=True)
         assert (skipped.reason, skipped.count) == (full.reason, full.count)
+
+
+def test_sampled_threshold_bounds_the_false_reject_chance_exactly():
+    """At the cap the exact binomial tail of the threshold is within the bound (Chernoff is an
+    upper bound), and one fewer would not be; a cap near 1 has no threshold."""
+    from fractions import Fraction
+
+    from ltl_datagen.hardness import SAMPLED_FALSE_REJECT, sampled_threshold
+
+    def tail(n: int, p: float, t: int) -> float:
+        q = Fraction(p)
+        return float(sum(math.comb(n, i) * q**i * (1 - q) ** (n - i) for i in range(t, n + 1)))
+
+    for n, p in ((512, 1e-3), (512, 1e-6), (1024, 0.05)):
+        t = sampled_threshold(n, p)
+        assert t is not None and t > n * p
+        assert tail(n, p, t) <= SAMPLED_FALSE_REJECT
+        assert tail(n, p, t - 1) > SAMPLED_FALSE_REJECT / 1e6  # Chernoff is not wildly loose
+    assert sampled_threshold(512, 0.999) is None
+
+
+def test_sampled_prefilter_rejects_only_what_the_exact_count_rejects():
+    """Every tree the sampled pre-filter calls too easy has an exact ratio over the cap, and it
+    catches most of those whose ratio is far over it (the point: no automaton for them)."""
+    from ltl_datagen.bitparallel import batch_constant_accepted
+    from ltl_datagen.hardness import TOO_EASY, _judge, sampled_too_easy
+
+    rng = np.random.default_rng(4)
+    for domain in (SYMBOL, CRAFT):
+        batch = sample_trees(rng.integers(3, 11, 6000), domain, rng)
+        keep = np.flatnonzero(~batch_constant_accepted(batch, domain, 15))[:250]
+        easy = sampled_too_easy(batch.take(keep), domain, CFG)
+        ratios, flagged = [], []
+        for i, e in zip(keep.tolist(), easy.tolist()):
+            v = _judge(batch.to_formula(i, domain).canonicalize(), domain, CFG)  # exact, uncached
+            if e:
+                assert v.reason == TOO_EASY and v.ratio > CFG.max_accept_ratio, v
+            if v.count > 0:
+                ratios.append(v.ratio)
+                flagged.append(e)
+        ratios, flagged = np.array(ratios), np.array(flagged)
+        assert (ratios >= 0.1).sum() >= 10 and easy.sum() >= 10
+        assert flagged[ratios >= 0.1].mean() > 0.95 and not flagged[ratios <= 1e-3].any()
+
+
+def test_a_sampled_rejection_builds_no_automaton_and_is_remembered(monkeypatch):
+    from ltl_datagen import hardness
+
+    monkeypatch.setattr(hardness, "_REJECTED", {})
+    f = parse("a U (b & X c)")
+    v = judge(f, SYMBOL, CFG, sampled_easy=True)
+    assert v.reason == "acceptance ratio too high" and v.sampled and v.dfa is None
+    assert hardness.judged_by(v) == "sampled_rejections"
+    again = judge(f, SYMBOL, CFG)
+    assert again.cached and again.reason == v.reason

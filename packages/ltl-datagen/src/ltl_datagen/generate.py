@@ -48,7 +48,9 @@ from .hardness import (
     Verdict,
     cached_rejection,
     judge,
+    judged_by,
     remember_rejection,
+    sampled_too_easy,
 )
 from .mutation import find_partner
 from .shards import ShardStore
@@ -217,7 +219,14 @@ def run_task(
     tk = time.perf_counter()
     raw_keys = batch.pattern_keys(candidates, domain.k)
     timing["spot_and_count_s"] += time.perf_counter() - tk
-    for i, raw_key in zip(candidates.tolist(), raw_keys):
+    tk = time.perf_counter()
+    # Sampled only where no cached verdict answers first (most candidates are cached renamings).
+    fresh = np.array([cached_rejection(domain, k, hard) is None for k in raw_keys], dtype=bool)
+    easy = np.zeros(len(candidates), dtype=bool)
+    if fresh.any():
+        easy[fresh] = sampled_too_easy(batch.take(candidates[fresh]), domain, hard)
+    timing["sampled_ratio_s"] += time.perf_counter() - tk
+    for i, raw_key, too_easy in zip(candidates.tolist(), raw_keys, easy.tolist()):
         ts = time.perf_counter()
         reason = cached_rejection(domain, raw_key, hard)
         if reason is not None:  # a renaming of this very tree was rejected: same verdict
@@ -236,8 +245,9 @@ def run_task(
         if canon in exclude or (exclude_skeletons and f.skeleton() in exclude_skeletons):
             stats["excluded: formula or skeleton in train"] += 1
             continue
-        verdict = judge(f, domain, hard, constant_checked=hard.reject_constant, text=canon)
-        stats["cached_rejections" if verdict.cached else "spot_calls"] += 1
+        verdict = judge(f, domain, hard, constant_checked=hard.reject_constant, text=canon,
+                        sampled_easy=too_easy)
+        stats[judged_by(verdict)] += 1
         timing["spot_and_count_s"] += time.perf_counter() - ts
         if not verdict.accepted:
             remember_rejection(domain, raw_key, hard, verdict.reason)

@@ -9,16 +9,20 @@ evidence in DESIGN.md section 3). Both thresholds stay one option away.
 
 from __future__ import annotations
 
+import math
 import re
 from dataclasses import asdict, dataclass
+from functools import lru_cache
 
 import numpy as np
 
 from .automaton import DFA, compile_formula, domain_propositions
+from .bitparallel import evaluate, traces_to_masks
 from .counting import acceptance_ratio, count_table
 from .domains import Domain
 from .errors import AutomatonTooLarge
 from .formula import Formula
+from .trees import TreeBatch
 
 
 @dataclass(frozen=True)
@@ -43,12 +47,13 @@ class Verdict:
     """The outcome of the filter for one canonical formula, with what it computed."""
 
     formula: Formula
-    dfa: DFA | None  # None only for a rejection answered from the cache
+    dfa: DFA | None  # None only for a rejection without an automaton (cache, cap, sampling)
     count: int
     ratio: float
     reason: str  # "" if accepted, else why it was rejected
     rows: list[list[int]] | None = None  # count table, reused for uniform trace sampling
     cached: bool = False
+    sampled: bool = False  # rejected by :func:`sampled_too_easy`, no automaton built
 
     @property
     def accepted(self) -> bool:
@@ -132,9 +137,59 @@ def remember_rejection(
     _REJECTED[(domain.name, pattern, config)] = reason
 
 
+#: Uniform random traces a tree is evaluated on before Spot (:func:`sampled_too_easy`), and the
+#: bound on the chance that a formula at the ratio cap is rejected by them.
+SAMPLED_TRACES = 512
+SAMPLED_FALSE_REJECT = 1e-15
+TOO_EASY = "acceptance ratio too high"
+
+
+@lru_cache(maxsize=8)
+def _sample_masks(k: int, horizon: int) -> np.ndarray:
+    """Proposition masks of :data:`SAMPLED_TRACES` uniform traces: one fixed, seeded set."""
+    rng = np.random.default_rng(np.random.SeedSequence(0x1DEA, spawn_key=(k, horizon)))
+    return traces_to_masks(rng.integers(0, 1 << k, size=(SAMPLED_TRACES, horizon)), k)
+
+
+def sampled_threshold(n: int, max_ratio: float, bound: float = SAMPLED_FALSE_REJECT) -> int | None:
+    """Fewest accepted of ``n`` uniform traces that rejects with false-reject chance <= ``bound``.
+
+    For a formula of acceptance ratio ``p <= max_ratio`` the accepted count is Binomial(n, p),
+    and by the Chernoff bound ``P(X >= t) <= exp(-n D(t/n || max_ratio))`` (``D`` the binary
+    relative entropy, increasing in the ratio below ``t/n``). ``None`` where no count can
+    (a cap near 1).
+    """
+    need = math.log(1 / bound)
+    for t in range(math.floor(n * max_ratio) + 1, n + 1):
+        a = t / n
+        d = a * math.log(a / max_ratio)
+        if a < 1:
+            d += (1 - a) * math.log((1 - a) / (1 - max_ratio))
+        if n * d >= need:
+            return t
+    return None
+
+
+def sampled_too_easy(batch: TreeBatch, domain: Domain, config: HardnessConfig) -> np.ndarray:
+    """Trees that accept so many of a fixed set of uniform traces that their ratio is over the cap.
+
+    A cheap stand-in for the automaton's exact count on the clearly easy: bit-parallel LTLf on
+    :data:`SAMPLED_TRACES` seeded uniform traces, rejecting at :func:`sampled_threshold`'s count,
+    so a formula whose exact ratio is within the cap is refused with chance below
+    :data:`SAMPLED_FALSE_REJECT` (and the traces are one fixed set, so the outcome is a function
+    of the formula alone, the same in every task and worker). With it the default Symbol command
+    writes the same rows as without it. Trees over the domain's operators.
+    """
+    t = sampled_threshold(SAMPLED_TRACES, config.max_accept_ratio)
+    if t is None or not len(batch):
+        return np.zeros(len(batch), dtype=bool)
+    accepted = evaluate(batch, _sample_masks(domain.k, config.horizon), config.horizon, domain)
+    return accepted.sum(axis=1) >= t
+
+
 def judge(
     formula: Formula, domain: Domain, config: HardnessConfig, constant_checked: bool = False,
-    text: str | None = None,
+    text: str | None = None, sampled_easy: bool = False,
 ) -> Verdict:
     """Compile a canonical formula and apply the filter; cheap checks first.
 
@@ -142,15 +197,25 @@ def judge(
     already rejected costs no automaton. Only speed depends on this cache, never the outcome.
     ``constant_checked``: the caller has already found, exactly, that no constant sequence
     satisfies the formula (the bit-parallel filter on the tree it came from), so the automaton
-    is not asked again. ``text``: the formula's printed form, when the caller has it.
+    is not asked again. ``sampled_easy``: :func:`sampled_too_easy` found the tree it came from
+    too easy, so it is rejected without an automaton. ``text``: the formula's printed form,
+    when the caller has it.
     """
     key = pattern_key(formula, text)
     reason = cached_rejection(domain, key, config)
     if reason is not None:
         return Verdict(formula, None, -1, float("nan"), reason, cached=True)
-    verdict = _judge(formula, domain, config, constant_checked)
+    if sampled_easy:
+        verdict = Verdict(formula, None, -1, float("nan"), TOO_EASY, sampled=True)
+    else:
+        verdict = _judge(formula, domain, config, constant_checked)
     remember_rejection(domain, key, config, verdict.reason)
     return verdict
+
+
+def judged_by(v: Verdict) -> str:
+    """The stats counter a verdict goes under: what it cost (cache, sampling, or a Spot call)."""
+    return "cached_rejections" if v.cached else "sampled_rejections" if v.sampled else "spot_calls"
 
 
 def _judge(
@@ -176,5 +241,5 @@ def _judge(
     if count == 0:
         return Verdict(formula, dfa, 0, 0.0, "no accepted trace")
     if ratio > config.max_accept_ratio:
-        return Verdict(formula, dfa, count, ratio, "acceptance ratio too high")
+        return Verdict(formula, dfa, count, ratio, TOO_EASY)
     return Verdict(formula, dfa, count, ratio, "", rows)

@@ -21,7 +21,7 @@ from .bitparallel import batch_constant_accepted, evaluate, traces_to_masks
 from .counting import sample_accepted
 from .domains import Domain
 from .formula import Formula
-from .hardness import HardnessConfig, Verdict, judge
+from .hardness import HardnessConfig, Verdict, judge, judged_by, sampled_too_easy
 from .trees import TreeBatch, formulas_to_batch, graft, sample_trees, subtree_sizes
 
 
@@ -165,14 +165,18 @@ def find_partner(
     stats["mutants"] = stats.get("mutants", 0) + len(raw)
     lo, hi = size_range
     a_canon = str(a.formula)
-    for j in np.flatnonzero(keep).tolist():
+    survivors = np.flatnonzero(keep)
+    easy = np.zeros(len(raw), dtype=bool)
+    if batched and survivors.size:
+        easy[survivors] = sampled_too_easy(batch.take(survivors), domain, hardness)
+    for j in survivors.tolist():
         f_raw = raw[j]
         b, canon = f_raw.canonical_pair()  # printed canonical tree = canonical string
         if canon == a_canon or canon in seen or not lo <= b.size <= hi:
             continue
         vb = judge(b, domain, hardness, constant_checked=batched and hardness.reject_constant,
-                   text=canon)
-        counter = "cached_rejections" if vb.cached else "spot_calls"
+                   text=canon, sampled_easy=bool(easy[j]))
+        counter = judged_by(vb)
         stats[counter] = stats.get(counter, 0) + 1
         if not vb.accepted:
             continue
