@@ -104,13 +104,16 @@ def evaluate_split(
                                  selection="sequential", **maps)
         return envs[key]
 
-    probe = env_of(1)
-    agent.spec.check_compatible(EnvSpec.from_env(probe))
-    n_formulas = probe.num_formulas
-    target = n_formulas if not max_formulas else min(n_formulas, max_formulas)
+    # One env, sized before it is built: what an env builds (a progressed view builds every
+    # DFA and state tree of the split) is minutes for a Craft test split.
+    ids = np.asarray(corpus.column("id"))[corpus.split_indices(split)]
+    target = len(ids) if not max_formulas else min(len(ids), max_formulas)
     n = max(1, min(num_envs, target))
     env = env_of(n)
-    ids = np.asarray(corpus.column("id"))[corpus.split_indices(split)]
+    agent.spec.check_compatible(EnvSpec.from_env(env))
+    if env.num_formulas != len(ids):
+        raise LtlAgentError(f"evaluation of {split!r}: the env serves {env.num_formulas} formulas, "
+                            f"the corpus split holds {len(ids)}")
     obs, _ = env.reset(seed=seed)
     was_training = agent.training
     agent.eval()
