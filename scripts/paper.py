@@ -219,10 +219,9 @@ CRAFT_RUNS = [
     Run("ours-rename-commute-clock-bank4096-val-vaux-s3", "craft", "ours", 3, CRAFT_STEPS,
         rename=True, commute=True, clock=True,
         settings=(*CRAFT_RECIPE["settings"], "violation_aux=1.0")),
-    # LTL2Action's progression agent on the recipe: feed-forward like no-time (which scored above
-    # ours at 20M and 40M), the progressed formula carrying the memory no-time lacks
-    Run("progression-rename-commute-clock-bank4096-val-s1", "craft", "progression", 1,
-        CRAFT_STEPS, **CRAFT_RECIPE),
+    # LTL2Action's progression agent on the recipe is not queued: its progressed view of Craft's
+    # closer-until forms exceeds 256 nodes on a test-16-20 formula and takes minutes per split to
+    # build (ltl-agent's README, "Settings tried for results, Craft")
     Run("ours-rename-commute-clock-s2", "craft", "ours", 2, CRAFT_STEPS, rename=True,
         commute=True, clock=True),
     Run("no-structure-s1", "craft", "no-structure", 1, CRAFT_STEPS),
