@@ -272,12 +272,13 @@ def test_mean_steps_and_optimality_gap_by_hand(monkeypatch):
     assert r.episodes.ids.tolist() == [0, 1] and r.episodes.shortest.tolist() == [1, 4]
     assert r.episodes.steps.tolist() == [2, 4]
     assert all(k["novel_maps"] and k["map_seed"] == 0 and k["map_pool"] == 1 for k in made)
+    assert len(made) == 4  # one env per evaluation, no probe: building one can take minutes
     # environments kept by the caller are built once per (split, seed, size, maps), then reused
     made.clear()
     kept: dict = {}
     for _ in range(3):
         evaluate_split(_FixedAgent(), corpus, "test-in", seed=2, num_envs=2, envs=kept)
-    assert len(made) == 2 and set(kept) == {("test-in", 2, 1, False), ("test-in", 2, 2, False)}
+    assert len(made) == 1 and set(kept) == {("test-in", 2, 2, False)}
     assert {k["map_seed"] for k in made} == {2}
 
 
