@@ -437,13 +437,14 @@ class Spies:
     rejection memory) and pattern-memory hits, to check its counters exactly."""
 
     def __init__(self, monkeypatch) -> None:
-        self.judged = self.judged_cached = self.pattern_hits = 0
+        self.judged = self.judged_cached = self.judged_sampled = self.pattern_hits = 0
         real_judge, real_cached = generate.judge, generate.cached_rejection
 
         def judge(f, domain, hard, **kwargs):
             v = real_judge(f, domain, hard, **kwargs)
             self.judged += 1
             self.judged_cached += bool(v.cached)
+            self.judged_sampled += bool(v.sampled)
             return v
 
         def cached(domain, key, hard):
@@ -461,11 +462,15 @@ def test_run_task_counts_spot_calls_memory_hits_and_phase_times_exactly(monkeypa
     spies = Spies(monkeypatch)
     result = generate.run_task(SMALL, TEST_SPEC, 2, 0)
     st, timing = result["stats"], result["timing"]
-    assert st["spot_calls"] == spies.judged - spies.judged_cached > 1
+    assert st["spot_calls"] == spies.judged - spies.judged_cached - spies.judged_sampled > 1
+    assert st["sampled_rejections"] == spies.judged_sampled > 0
     assert st["cached_rejections"] == spies.judged_cached + spies.pattern_hits > 0
-    assert set(timing) == {"sample_s", "constant_filter_s", "spot_and_count_s", "total_s"}
+    assert set(timing) == {"sample_s", "constant_filter_s", "spot_and_count_s", "sampled_ratio_s",
+                           "total_s"}
     assert timing["sample_s"] == 1 and timing["constant_filter_s"] == 2
-    assert timing["spot_and_count_s"] == 1 + spies.pattern_hits + spies.judged
+    assert timing["sampled_ratio_s"] == 1  # one bit-parallel pass over the task's fresh candidates
+    # pattern keys, the memory's first answers, then one span per candidate it or judge answered
+    assert timing["spot_and_count_s"] == 2 + spies.pattern_hits + spies.judged
     assert timing["total_s"] > sum(v for k, v in timing.items() if k != "total_s")
     assert set(result) == {"task", "items", "stats", "timing"} and result["task"] == 0
     pairs = generate.run_task(SMALL, SplitSpec("train", (5, 9), 50, pairs=True), 0, 1)
@@ -473,7 +478,7 @@ def test_run_task_counts_spot_calls_memory_hits_and_phase_times_exactly(monkeypa
     formulas = [r["formula"] for r in pairs["items"]]
     assert len(set(formulas)) == len(formulas)  # no partner twice, no partner as a candidate
     assert set(pairs["timing"]) == {"sample_s", "constant_filter_s", "spot_and_count_s",
-                                    "mutation_s", "total_s"}
+                                    "sampled_ratio_s", "mutation_s", "total_s"}
     assert pairs["timing"]["mutation_s"] == pairs["stats"]["hard"] > 1
 
 

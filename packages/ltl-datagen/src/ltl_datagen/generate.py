@@ -220,15 +220,19 @@ def run_task(
     raw_keys = batch.pattern_keys(candidates, domain.k)
     timing["spot_and_count_s"] += time.perf_counter() - tk
     tk = time.perf_counter()
+    known = [cached_rejection(domain, k, hard) for k in raw_keys]
+    timing["spot_and_count_s"] += time.perf_counter() - tk
+    tk = time.perf_counter()
     # Sampled only where no cached verdict answers first (most candidates are cached renamings).
-    fresh = np.array([cached_rejection(domain, k, hard) is None for k in raw_keys], dtype=bool)
+    fresh = np.array([r is None for r in known], dtype=bool)
     easy = np.zeros(len(candidates), dtype=bool)
     if fresh.any():
         easy[fresh] = sampled_too_easy(batch.take(candidates[fresh]), domain, hard)
     timing["sampled_ratio_s"] += time.perf_counter() - tk
-    for i, raw_key, too_easy in zip(candidates.tolist(), raw_keys, easy.tolist()):
+    for i, raw_key, reason, too_easy in zip(candidates.tolist(), raw_keys, known, easy.tolist()):
         ts = time.perf_counter()
-        reason = cached_rejection(domain, raw_key, hard)
+        if reason is None:  # rejected by an earlier candidate of this task, perhaps
+            reason = cached_rejection(domain, raw_key, hard)
         if reason is not None:  # a renaming of this very tree was rejected: same verdict
             stats["cached_rejections"] += 1
             stats[f"rejected: {reason}"] += 1
