@@ -151,6 +151,7 @@ def _sample_masks(k: int, horizon: int) -> np.ndarray:
     return traces_to_masks(rng.integers(0, 1 << k, size=(SAMPLED_TRACES, horizon)), k)
 
 
+@lru_cache(maxsize=64)  # asked once per task and per partner search, with a few distinct caps
 def sampled_threshold(n: int, max_ratio: float, bound: float = SAMPLED_FALSE_REJECT) -> int | None:
     """Fewest accepted of ``n`` uniform traces that rejects with false-reject chance <= ``bound``.
 
