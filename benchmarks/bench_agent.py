@@ -17,6 +17,11 @@ group), and reports per cell:
 * ``fraction_of_limit`` (fused / limit) and ``ratio_to_kind`` (fused / kind): the two figures that
   count.
 
+Every formula's automaton (and, Craft, its pool of solvable maps) is built before timing
+(``env.precompute()``, its time reported as ``env_precompute_s``), as a long training run has them
+after its first thousands of episodes: without it a Craft cell of a few updates timed mostly the
+loading of automata and map pools (about half of the update time at 256 envs).
+
 The per-node reference (the same weights evaluated per formula and node, one thread) is measured
 once per domain, and the issue's targets (Symbol 60,000, Craft 15,000 env steps/s at a batch of at
 most 4,096 envs) are checked.
@@ -163,6 +168,9 @@ def bench_domain(
     for num_envs in sizes:
         config = A2CConfig(num_envs=num_envs).validate()
         env = make_env(corpus, "train", num_envs, seed=0)
+        t0 = time.perf_counter()
+        env.precompute()  # time steady-state updates, not each formula's first automaton/pool
+        out.setdefault("env_precompute_s", round(time.perf_counter() - t0, 2))
         spec = EnvSpec.from_env(env)
         config = config.resolved(spec.domain)
         torch.manual_seed(0)
@@ -186,6 +194,7 @@ def bench_domain(
     torch.set_num_threads(1)
     ref_config = A2CConfig(num_envs=ref_envs).validate().resolved(domain)
     ref_env = make_env(corpus, "train", ref_envs, seed=0)
+    ref_env.precompute()
     ref = ReferenceAgent(EnvSpec.from_env(ref_env), ref_config)
     ref.load_state_dict(agent.state_dict())
     reference = throughput(ref, ref_env, ref_config, updates=1, warmup=0)

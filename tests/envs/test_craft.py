@@ -145,6 +145,24 @@ def test_vector_craft_env_matches_single_envs_step_for_step(craft_corpus):
             sobs[i] = o
 
 
+def test_precompute_builds_every_formula_up_front_and_changes_no_episode(craft_corpus):
+    lazy = CraftVectorEnv(craft_corpus, "train", 4, seed=3)
+    eager = CraftVectorEnv(craft_corpus, "train", 4, seed=3)
+    eager.precompute()
+    assert (eager._pool_start >= 0).all() and (lazy._pool_start < 0).all()
+    a, _ = lazy.reset(seed=5)
+    b, _ = eager.reset(seed=5)
+    rng = np.random.default_rng(1)
+    for _ in range(40):
+        for key in a:
+            np.testing.assert_array_equal(a[key], b[key])
+        actions = rng.integers(0, 5, 4)
+        a, ra, ta, _, _ = lazy.step(actions)
+        b, rb, tb, _, _ = eager.step(actions)
+        np.testing.assert_array_equal(ra, rb)
+        np.testing.assert_array_equal(ta, tb)
+
+
 def test_planner_solutions_succeed_in_the_env_and_reach_acceptance_at_shortest(craft_corpus):
     env = CraftVectorEnv(craft_corpus, "train", 64, seed=2)
     env.reset()

@@ -269,6 +269,9 @@ class FormulaVectorEnv(VectorEnv):
     def _reset_world(self, idx: np.ndarray) -> None:
         raise NotImplementedError
 
+    def _prepare_worlds(self, positions: np.ndarray) -> None:
+        """Build now whatever the world caches per formula (Craft: its pool of solvable maps)."""
+
     def _step_world(self, actions: np.ndarray) -> np.ndarray:
         """Advance the worlds; return each env's valuation (int64 bit set over the alphabet)."""
         raise NotImplementedError
@@ -344,6 +347,18 @@ class FormulaVectorEnv(VectorEnv):
         f, q = np.repeat(self.f, a), np.repeat(self.q, a)
         new = self.bank.next_state(f, q, self._original_valuations(valuations).reshape(-1))
         return self.bank.dead(f, new).reshape(n, a)
+
+    def precompute(self) -> None:
+        """Compile every formula of the split (and build what the world keeps per formula: a
+        Craft formula's pool of solvable maps) now instead of the first time it is drawn.
+
+        Episodes are unchanged: only when the work is done moves. Without it, the first
+        thousands of episodes of a Craft env read and check automata and map pools from the
+        disk cache (or search them), so a benchmark timing a few updates would time mostly that.
+        """
+        every = np.arange(self.bank.n)
+        self.bank.ensure_compiled(every)
+        self._prepare_worlds(every)
 
     # ------------------------------------------------------------------ curriculum
     def set_max_elements(self, k: int | None) -> None:

@@ -189,6 +189,9 @@ class CraftVectorEnv(FormulaVectorEnv):
     def _world(self) -> W.WorldBatch:
         return W.WorldBatch(self.objects, self.pos, self.dir, self.status)
 
+    def _prepare_worlds(self, positions: np.ndarray) -> None:
+        self._ensure_pools(positions)
+
     def _ensure_pools(self, pos: np.ndarray) -> None:
         todo = np.unique(pos[self._pool_start[pos] < 0]).tolist()
         if not todo:
