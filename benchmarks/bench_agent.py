@@ -3,8 +3,9 @@
 Prints ONE JSON line. For each domain and each batch size in ``--num-envs`` and thread count in
 ``--threads`` it measures full A2C updates (env steps, forward, backward through the 15-step
 rollout, RMSprop) of the structured model ("ours") with both tree implementations in the same
-process, alternating: ``fused`` (the default) and ``kind`` (one GRU call per (level, kind)
-group), and reports per cell:
+process, alternating: ``fused`` and ``kind`` (one GRU call per (level, kind) group; the default
+``auto`` runs a step fused below ``ltl_agent.tree.AUTO_KIND_NODES`` live nodes and by kind from
+there), and reports per cell:
 
 * ``flops_per_env_step``: the matrix-product FLOPs of one env step, forward and backward, counted
   by ``torch.utils.flop_counter`` on a real update of the ``kind`` implementation, whose products
@@ -15,7 +16,7 @@ group), and reports per cell:
   thread count), and ``limit_steps_per_s`` = what the update would reach if it did nothing but
   those products at that rate;
 * ``fraction_of_limit`` (fused / limit) and ``ratio_to_kind`` (fused / kind): the two figures that
-  count.
+  count (``kind_fraction_of_limit``: kind / limit, what ``auto`` reaches on large steps).
 
 Every formula's automaton (and, Craft, its pool of solvable maps) is built before timing
 (``env.precompute()``, its time reported as ``env_precompute_s``), as a long training run has them
@@ -135,12 +136,12 @@ def replay_seconds(calls: list) -> float:
 def gemm_limit(agent, env, config) -> dict:
     """FLOPs of one update's products (kind implementation) and the time they alone take here."""
     opt = torch.optim.RMSprop(agent.parameters(), lr=config.lr, alpha=0.99, eps=1e-5)
-    fused = agent.tree.fused
-    agent.tree.fused = False
+    batching = agent.tree.batching
+    agent.tree.batching = "kind"
     counter, recorder = FlopCounterMode(display=False), ProductRecorder()
     with counter, recorder:
         one_update(agent, env, config, opt, 10_000)
-    agent.tree.fused = fused
+    agent.tree.batching = batching
     steps = env.num_envs * config.rollout_steps
     flops = counter.get_total_flops()
     seconds = replay_seconds(recorder.calls)
@@ -182,13 +183,14 @@ def bench_domain(
             best = {True: 0.0, False: 0.0}
             for _ in range(repeats):  # alternate, so drift of a shared machine hits both alike
                 for fused in (True, False):
-                    agent.tree.fused = fused
+                    agent.tree.batching = "fused" if fused else "kind"
                     best[fused] = max(best[fused], throughput(agent, env, config, updates))
-            agent.tree.fused = True
+            agent.tree.batching = "auto"
             cell.update(
                 steps_per_s=round(best[True]), kind_steps_per_s=round(best[False]),
                 ratio_to_kind=round(best[True] / best[False], 2),
                 fraction_of_limit=round(best[True] / cell["limit_steps_per_s"], 3),
+                kind_fraction_of_limit=round(best[False] / cell["limit_steps_per_s"], 3),
             )
             runs.append(cell)
     torch.set_num_threads(1)

@@ -7,6 +7,7 @@ import pytest
 import torch
 from agent_helpers import MIXED, small_config, symbol_spec, tree_obs
 
+from ltl_agent import tree as tree_module
 from ltl_agent.errors import UnsupportedOperatorError
 from ltl_agent.models import build_agent
 from ltl_agent.tree import ReferenceTree, make_plan
@@ -35,12 +36,13 @@ def _run(
     return torch.stack(roots)
 
 
-@pytest.mark.parametrize("fused", [True, False], ids=["fused", "per-kind"])
+@pytest.mark.parametrize("batching", ["fused", "kind", "auto"])
 @pytest.mark.parametrize("model,layers", [("ours", 1), ("ours", 2), ("ours", 3), ("no-time", 1)])
-def test_batched_tree_matches_reference_outputs_and_gradients(model, layers, fused):
+def test_batched_tree_matches_reference_outputs_and_gradients(model, layers, batching,
+                                                               monkeypatch):
     torch.manual_seed(0)
     agent = build_agent(symbol_spec(), small_config(model=model, layers=layers))
-    agent.tree.fused = fused
+    agent.tree.batching = batching
     n = len(MIXED)
     rng = np.random.default_rng(0)
     steps = []
@@ -52,8 +54,21 @@ def test_batched_tree_matches_reference_outputs_and_gradients(model, layers, fus
         ]
         steps.append((list(formulas), start))
     feats = [torch.randn(n, 5) for _ in steps]
+    used_impl: list[str] = []
+    if batching == "auto":  # a threshold inside the steps' node counts: both implementations run,
+        # one after the other, and hand each other their state
+        live = [int(((o["formula_mask"] != 0) & (o["formula_kinds"] > 0)).sum())
+                for o in (tree_obs(fs) for fs, _ in steps)]
+        assert min(live) < max(live)
+        monkeypatch.setattr(tree_module, "AUTO_KIND_NODES", max(live))
+        for name in ("forward_fused", "forward_groups"):
+            method = getattr(agent.tree, name)
+            monkeypatch.setattr(agent.tree, name, lambda *a, _m=method, _n=name, **k: (
+                used_impl.append(_n), _m(*a, **k))[1])
 
     out_b = _run(agent, True, steps, feats)
+    if batching == "auto":
+        assert set(used_impl) == {"forward_fused", "forward_groups"}
     grads_b = torch.autograd.grad(out_b.square().sum(), list(agent.tree.parameters()),
                                   allow_unused=True)
     out_r = _run(agent, False, steps, feats)

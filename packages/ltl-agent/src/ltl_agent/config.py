@@ -21,6 +21,8 @@ from .errors import ConfigError
 #: The four agents of the paper's results table, then LTL2Action's progression agent; the CLI's
 #: ``--model`` choices.
 MODELS: tuple[str, ...] = ("ours", "no-structure", "no-language", "no-time", "progression")
+#: How the tree network batches a step (``A2CConfig.tree_batching``; ltl_agent.tree).
+TREE_BATCHINGS: tuple[str, ...] = ("auto", "fused", "kind")
 _TYPES = {"int": int, "float": float, "bool": bool, "str": str, "dict": dict}
 _TYPE_NAMES = {int: "an integer", float: "a finite number", bool: "true or false", str: "a string",
                dict: "a JSON object"}
@@ -67,14 +69,18 @@ class A2CConfig:
     embedding), and its log-probability of staying alive joins that action's logit, so the
     policy avoids what the network predicts from the formula to be fatal. 0: no such head (the
     network of every earlier run)."""
-    tree_batching: str = "fused"
+    tree_batching: str = "auto"
     """fused: per step one product per kind for everything known before the step (observation,
     down message, previous state), then per level only the child-message products per kind and
     the gate arithmetic once for the whole level; kind: one GRU call per (level, kind) group, the
-    direct batching. The same function (tests check both against the per-node reference).
-    Measured (benchmarks/bench_agent.py, default corpus): fused 1.5x (1 thread) / 1.7x (2) the
-    speed of kind at 256 envs, but 0.79x / 1.06x at 4,096 envs, where its large gathers cost
-    more than the calls it saves: pick kind for very large batches."""
+    direct batching; auto: fused for a step of fewer than ``ltl_agent.tree.AUTO_KIND_NODES``
+    (8,192) live nodes, kind
+    from there on. The same function (tests check each against the per-node reference).
+    Measured (benchmarks/bench_agent.py, default corpora, idle machine, 2026-12-24): fused
+    1.23x / 1.39x (1 / 2 threads) the speed of kind at 256 Symbol envs and 1.16x / 1.26x at 256
+    Craft envs, level at 1,024 Symbol envs (0.98x / 1.06x), 0.79x-0.81x at 4,096 (Symbol) and
+    0.92x / 0.75x at 1,024 / 4,096 Craft envs, where its large gathers cost more than the calls
+    it saves."""
     # -- A2C (paper: RMSprop, entropy 0.1, gamma 0.9; code: GAE 0.95, value 0.5, clip 0.5)
     num_envs: int = 256
     rollout_steps: int = 15
@@ -174,8 +180,9 @@ class A2CConfig:
             raise ConfigError(f"layers must be >= 0 (0 = domain default), got {self.layers}")
         if not 0.0 <= self.gamma <= 1.0 or not 0.0 <= self.gae_lambda <= 1.0:
             raise ConfigError("gamma and gae_lambda must lie in [0, 1]")
-        if self.tree_batching not in ("fused", "kind"):
-            raise ConfigError(f"tree_batching must be fused or kind, got {self.tree_batching!r}")
+        if self.tree_batching not in TREE_BATCHINGS:
+            raise ConfigError(f"tree_batching must be one of {', '.join(TREE_BATCHINGS)}, got "
+                              f"{self.tree_batching!r}")
         if self.violation_aux and not self.lookahead_head:
             raise ConfigError("violation_aux scores the lookahead head's valuation embedding: "
                               "it needs lookahead_head=true")

@@ -265,7 +265,7 @@ class TreeAgent(Agent):
             spec.vocabulary, spec.propositions, self.encoder.size, config.hidden, config.layers,
             config.message, recurrent=recurrent,
         )
-        self.tree.fused = config.tree_batching == "fused"
+        self.tree.batching = config.tree_batching
 
     def core(self, obs, feats, state: TreeState | None, start):
         plan = self.tree.plan(

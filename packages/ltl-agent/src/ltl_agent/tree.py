@@ -43,6 +43,14 @@ OPERATOR_ARITY: dict[str, int] = {
 }
 
 
+#: ``batching="auto"``: steps with at least this many live nodes run
+#: :meth:`TreeNetwork.forward_groups` ("kind"), smaller ones :meth:`TreeNetwork.forward_fused`.
+#: Measured crossover (bench_agent.py, 2026-12-24): level at 1,024 Symbol envs (about 9,600
+#: nodes), kind 8% faster at 1,024 Craft envs (about 13,500), fused 16-39% faster at 256 envs of
+#: either (2,400-3,400 nodes).
+AUTO_KIND_NODES = 8192
+
+
 class GRUGates(torch.autograd.Function):
     """A GRU's gate arithmetic from its pre-activations, with a hand-written backward:
     ``r, z = sigmoid(rz)``, ``cand = tanh(i_n + r * h_n)``, ``h = cand + z * (h_prev - cand)``
@@ -484,7 +492,8 @@ class TreeNetwork(nn.Module):
     ) -> None:
         super().__init__()
         self.vocabulary = dict(vocabulary)
-        self.fused = True
+        self.batching = "auto"
+        """"fused", "kind" or "auto" (A2CConfig.tree_batching): which implementation a step uses."""
         self._features = features
         self.hidden = hidden
         self.layers = layers
@@ -528,7 +537,7 @@ class TreeNetwork(nn.Module):
         self, features: torch.Tensor, plan: TreePlan, prev: TreeState | None
     ) -> tuple[torch.Tensor, TreeState]:
         """One time step: ``features`` (N, F) -> root states (N, hidden) and the new state."""
-        if self.fused:
+        if self.batching == "fused" or (self.batching == "auto" and plan.pad < AUTO_KIND_NODES):
             return self.forward_fused(features, plan, prev)
         return self.forward_groups(features, plan, prev)
 
@@ -708,7 +717,8 @@ class TreeNetwork(nn.Module):
         hidden = torch.cat([*hs, features.new_zeros(1, self.layers, self.hidden)], 0)
         down_all = torch.cat([*downs, features.new_zeros(1, S)], 0)
         root = hidden.index_select(0, plan.root)[:, -1]
-        return root, TreeState(hidden, down_all, plan)
+        # keep the fused step's rearranged weights for a later fused step ("auto")
+        return root, TreeState(hidden, down_all, plan, None if prev is None else prev.weights)
 
 
 def _key(name: str) -> str:
