@@ -219,13 +219,10 @@ CRAFT_RUNS = [
     Run("ours-rename-commute-clock-bank4096-val-vaux-s3", "craft", "ours", 3, CRAFT_STEPS,
         rename=True, commute=True, clock=True,
         settings=(*CRAFT_RECIPE["settings"], "violation_aux=1.0")),
-    # vaux's failures are long errands: success falls with the planner's shortest plan (the
-    # recipe's 40M seed 1: test-16-20 0.66 at 1-2 steps to 0.16 at 7+, 39% of its episodes),
-    # and at gamma 0.9 the first accepting step's reward 7 moves ahead is worth 0.48 of itself
-    # (0.81 at 0.97): vaux with gamma 0.97, against the vaux seeds at equal env steps
-    Run("ours-rename-commute-clock-bank4096-val-vaux-g097-s1", "craft", "ours", 1, CRAFT_STEPS,
-        rename=True, commute=True, clock=True,
-        settings=(*CRAFT_RECIPE["settings"], "violation_aux=1.0", "gamma=0.97")),
+    # vaux with gamma 0.97 (long errands fail; at gamma 0.9 an accepting step 7 moves ahead is
+    # worth 0.48 of its reward) is not queued: `...-val-vaux-g097-s1` was stopped at 14.3M, below
+    # all three vaux seeds at every one of its 18 periodic test-in evaluations and at 13-15 of 18
+    # on the test splits (ltl-agent's README, "Settings tried for results, Craft")
     # LTL2Action's progression agent on the recipe is not queued: its progressed view of Craft's
     # closer-until forms exceeds 256 nodes on a test-16-20 formula and takes minutes per split to
     # build (ltl-agent's README, "Settings tried for results, Craft")
