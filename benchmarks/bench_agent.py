@@ -180,17 +180,18 @@ def bench_domain(
         for n_threads in threads:
             torch.set_num_threads(n_threads)
             cell = {"num_envs": num_envs, "threads": n_threads, **gemm_limit(agent, env, config)}
-            best = {True: 0.0, False: 0.0}
+            best = {"fused": 0.0, "kind": 0.0}
             for _ in range(repeats):  # alternate, so drift of a shared machine hits both alike
-                for fused in (True, False):
-                    agent.tree.batching = "fused" if fused else "kind"
-                    best[fused] = max(best[fused], throughput(agent, env, config, updates))
+                for batching in best:
+                    agent.tree.batching = batching
+                    best[batching] = max(best[batching], throughput(agent, env, config, updates))
             agent.tree.batching = "auto"
+            limit = cell["limit_steps_per_s"]
             cell.update(
-                steps_per_s=round(best[True]), kind_steps_per_s=round(best[False]),
-                ratio_to_kind=round(best[True] / best[False], 2),
-                fraction_of_limit=round(best[True] / cell["limit_steps_per_s"], 3),
-                kind_fraction_of_limit=round(best[False] / cell["limit_steps_per_s"], 3),
+                steps_per_s=round(best["fused"]), kind_steps_per_s=round(best["kind"]),
+                ratio_to_kind=round(best["fused"] / best["kind"], 2),
+                fraction_of_limit=round(best["fused"] / limit, 3),
+                kind_fraction_of_limit=round(best["kind"] / limit, 3),
             )
             runs.append(cell)
     torch.set_num_threads(1)

@@ -36,6 +36,16 @@ def _run(
     return torch.stack(roots)
 
 
+def _recording(method, calls: list[str]):
+    """``method``, appending its name to ``calls`` at every call."""
+
+    def wrapper(*args, **kwargs):
+        calls.append(method.__name__)
+        return method(*args, **kwargs)
+
+    return wrapper
+
+
 @pytest.mark.parametrize("batching", ["fused", "kind", "auto"])
 @pytest.mark.parametrize("model,layers", [("ours", 1), ("ours", 2), ("ours", 3), ("no-time", 1)])
 def test_batched_tree_matches_reference_outputs_and_gradients(model, layers, batching,
@@ -62,9 +72,7 @@ def test_batched_tree_matches_reference_outputs_and_gradients(model, layers, bat
         assert min(live) < max(live)
         monkeypatch.setattr(tree_module, "AUTO_KIND_NODES", max(live))
         for name in ("forward_fused", "forward_groups"):
-            method = getattr(agent.tree, name)
-            monkeypatch.setattr(agent.tree, name, lambda *a, _m=method, _n=name, **k: (
-                used_impl.append(_n), _m(*a, **k))[1])
+            monkeypatch.setattr(agent.tree, name, _recording(getattr(agent.tree, name), used_impl))
 
     out_b = _run(agent, True, steps, feats)
     if batching == "auto":

@@ -74,8 +74,8 @@ class A2CConfig:
     down message, previous state), then per level only the child-message products per kind and
     the gate arithmetic once for the whole level; kind: one GRU call per (level, kind) group, the
     direct batching; auto: fused for a step of fewer than ``ltl_agent.tree.AUTO_KIND_NODES``
-    (8,192) live nodes, kind
-    from there on. The same function (tests check each against the per-node reference).
+    (8,192) live nodes, kind from there on. The same function (tests check each against the
+    per-node reference).
     Measured (benchmarks/bench_agent.py, default corpora, idle machine, 2026-12-24): fused
     1.23x / 1.39x (1 / 2 threads) the speed of kind at 256 Symbol envs and 1.16x / 1.26x at 256
     Craft envs, level at 1,024 Symbol envs (0.98x / 1.06x), 0.79x-0.81x at 4,096 (Symbol) and
