@@ -54,6 +54,10 @@ def test_train_eval_plot_round_trip(symbol_corpus, tmp_path):
         assert [int(row["formula_id"]) for row in mine] == ids
         assert sum(int(row["success"]) for row in mine) == x["successes"]
         assert all(int(row["steps"]) >= 1 for row in mine if row["success"] == "1")
+        # an episode ends in a violation before the horizon, or runs all of it
+        assert all(1 <= int(row["length"]) <= 15 for row in mine)
+        assert all(int(row["length"]) == 15 for row in mine if row["violation"] == "0")
+        assert not any(row["violation"] == row["success"] == "1" for row in mine)
     out = tmp_path / "curves.png"
     twin = tmp_path / "other" / "run"  # same folder name: both lines must stay
     shutil.copytree(run, twin)

@@ -216,6 +216,7 @@ class _ScriptedEnv:
         done = np.zeros(self.num_envs, dtype=bool)
         success = np.zeros(self.num_envs, dtype=bool)
         shortest = np.zeros(self.num_envs, dtype=np.int64)
+        violation = np.zeros(self.num_envs, dtype=bool)
         ids = self.which.copy()
         for i, k in enumerate(self.which):
             length, first_accept, ok, best = self.episodes[k % len(self.episodes)]
@@ -223,8 +224,10 @@ class _ScriptedEnv:
                 reward[i] = 1.0
             if self.t[i] == length:
                 done[i], success[i], shortest[i] = True, ok, best
+                violation[i] = not ok and length < 15  # a failure before the horizon
                 self.which[i], self.next, self.t[i] = self.next, self.next + 1, 0
-        info = {"success": success, "shortest": shortest, "formula_id": ids}
+        info = {"success": success, "shortest": shortest, "formula_id": ids,
+                "violation": violation}
         return {}, reward, done, np.zeros_like(done), info
 
 
@@ -266,6 +269,8 @@ def test_mean_steps_and_optimality_gap_by_hand(monkeypatch):
         assert r.mean_steps == pytest.approx((2 + 4 + 9) / 3)
         assert r.optimality_gap == pytest.approx(((2 - 1) + (4 - 4) + (9 - 5)) / 3)
         assert (r.ci_low, r.ci_high) == wilson_interval(3, 4)
+        assert r.episodes.violation.tolist() == [False, False, True, False]
+        assert r.episodes.length.tolist() == [15, 15, 3, 15]  # the step each episode ended at
     r = evaluate_split(_FixedAgent(), corpus, "test-in", num_envs=4, max_formulas=2)
     assert (r.formulas, r.successes, r.mean_steps, r.optimality_gap) == (2, 2, 3.0, 0.5)
     assert r.episodes.success.tolist() == [True, True]  # per formula, in split order

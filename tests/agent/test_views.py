@@ -150,7 +150,7 @@ def test_one_craft_view_is_the_standard_evaluation(craft_trained):
     for seed in (0, 3):
         ref = evaluate_split(agent, corpus, "test-1-10", seed, num_envs=2)
         got = evaluate_views(agent, corpus, "test-1-10", 1, seed, num_envs=2)
-        for field in ("ids", "success", "steps", "shortest"):
+        for field in ("ids", "success", "steps", "shortest", "violation", "length"):
             np.testing.assert_array_equal(getattr(got.episodes, field),
                                           getattr(ref.episodes, field))
         assert (got.successes, got.optimality_gap) == (ref.successes, ref.optimality_gap)

@@ -187,7 +187,8 @@ def _interruptible(fn, *args, **kwargs) -> None:
               help="Where to write the results (default: eval.json next to the checkpoint).")
 @click.option("--per-formula", type=click.Path(dir_okay=False), default=None,
               help="Also write one CSV row per episode: split, seed, formula_id, success, steps "
-                   "(to the first accepting state, -1 if never), shortest (Craft's plan).")
+                   "(to the first accepting state, -1 if never), shortest (Craft's plan), "
+                   "violation (1: ended in a dead DFA state), length (the step it ended at).")
 @click.option("--views", type=click.IntRange(min=1), default=1, show_default=True,
               help="Act on this many equivalent views of each formula at once (renamed "
                    "and/or commuted, as the run trained; Craft: on the same map, renamed with "
@@ -241,12 +242,13 @@ def eval_cmd(run, corpus, seeds, splits, num_envs, max_formulas, json_out, per_f
     _run(atomic_write_text, path, json.dumps(payload, indent=2) + "\n")
     click.echo(f"wrote {path}")
     if per_formula:
-        lines = ["split,seed,formula_id,success,steps,shortest"]
+        lines = ["split,seed,formula_id,success,steps,shortest,violation,length"]
         for r in results:
             e = r.episodes
-            lines += [f"{r.split},{r.seed},{i},{int(ok)},{st},{sh}" for i, ok, st, sh in
+            lines += [f"{r.split},{r.seed},{i},{int(ok)},{st},{sh},{int(v)},{n}"
+                      for i, ok, st, sh, v, n in
                       zip(e.ids.tolist(), e.success.tolist(), e.steps.tolist(),
-                          e.shortest.tolist())]
+                          e.shortest.tolist(), e.violation.tolist(), e.length.tolist())]
         _run(atomic_write_text, Path(per_formula), "\n".join(lines) + "\n")
         click.echo(f"wrote {per_formula}")
 

@@ -45,12 +45,17 @@ class SplitResult:
 @dataclass(frozen=True)
 class Episodes:
     """One evaluation episode per formula: corpus row ``ids``, ``success``, ``steps`` to the
-    first accepting state (-1 if never), Craft's ``shortest`` plan (-1: none or Symbol)."""
+    first accepting state (-1 if never), Craft's ``shortest`` plan (-1: none or Symbol),
+    ``violation`` (the episode ended in a dead DFA state) and ``length`` (the step it ended at).
+    Why the last two: a failure is either a fatal move (when, says ``length``) or a time-out
+    short of acceptance, and the two call for different remedies."""
 
     ids: np.ndarray
     success: np.ndarray
     steps: np.ndarray
     shortest: np.ndarray
+    violation: np.ndarray
+    length: np.ndarray
 
 
 def wilson_interval(successes: int, n: int, z: float = 1.959964) -> tuple[float, float]:
@@ -123,6 +128,8 @@ def evaluate_split(
     success = np.zeros(target, dtype=bool)
     steps = np.full(target, -1, dtype=np.int64)
     shortest = np.full(target, -1, dtype=np.int64)
+    violation = np.zeros(target, dtype=bool)
+    length = np.zeros(target, dtype=np.int64)
     done_count = 0
     state = None
     start = np.ones(n, dtype=bool)
@@ -144,6 +151,8 @@ def evaluate_split(
                     )
                 success[k] = bool(info["success"][i])
                 steps[k] = first_accept[i]
+                violation[k] = bool(info["violation"][i])
+                length[k] = t[i]
                 if "shortest" in info:
                     shortest[k] = int(info["shortest"][i])
                 done_count += 1
@@ -156,7 +165,7 @@ def evaluate_split(
     k = int(success.sum())
     lo, hi = wilson_interval(k, target)
     mean_steps = float(steps[success].mean()) if k else float("nan")
-    episodes = Episodes(ids[:target].copy(), success, steps, shortest)
+    episodes = Episodes(ids[:target].copy(), success, steps, shortest, violation, length)
     return SplitResult(split, seed, target, k, k / target, lo, hi, mean_steps,
                        optimality_gap(success, steps, shortest), episodes)
 

@@ -173,6 +173,8 @@ def evaluate_views(
     success = np.zeros(target, dtype=bool)
     steps = np.full(target, -1, dtype=np.int64)
     shortest = np.full(target, -1, dtype=np.int64)
+    violation = np.zeros(target, dtype=bool)
+    length = np.zeros(target, dtype=np.int64)
     was_training = agent.training
     agent.eval()
     for lo in range(0, target, chunk):
@@ -183,6 +185,8 @@ def evaluate_views(
         ensemble.reset(padded, seed=seed + lo + target, episode_seed=seed + lo)
         done = np.zeros(chunk, dtype=bool)
         won = np.zeros(chunk, dtype=bool)
+        fatal = np.zeros(chunk, dtype=bool)
+        ended_at = np.zeros(chunk, dtype=np.int64)
         first = np.full(chunk, -1, dtype=np.int64)
         plan = np.asarray(info.get("shortest", np.full(chunk, -1)), dtype=np.int64)
         for t in range(1, plain.horizon + 1):
@@ -193,6 +197,8 @@ def evaluate_views(
             first = np.where(live & (first < 0) & (reward >= 0.99), t, first)
             ended = live & term
             won[ended] = info["success"][ended]
+            fatal[ended] = info["violation"][ended]
+            ended_at[ended] = t
             done |= term
             if done.all():
                 break
@@ -200,10 +206,12 @@ def evaluate_views(
         success[lo: lo + n] = won[:n]
         steps[lo: lo + n] = first[:n]
         shortest[lo: lo + n] = plan[:n]
+        violation[lo: lo + n] = fatal[:n]
+        length[lo: lo + n] = ended_at[:n]
     agent.train(was_training)
     k = int(success.sum())
     low, high = wilson_interval(k, target)
     mean_steps = float(steps[success].mean()) if k else float("nan")
-    episodes = Episodes(ids[:target].copy(), success, steps, shortest)
+    episodes = Episodes(ids[:target].copy(), success, steps, shortest, violation, length)
     return SplitResult(split, seed, target, k, k / target, low, high, mean_steps,
                        optimality_gap(success, steps, shortest), episodes)
