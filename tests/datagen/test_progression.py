@@ -13,6 +13,8 @@ from ltl_datagen.progression import (
     FALSE,
     TRUE,
     accepts,
+    conj,
+    disj,
     holds_at_last,
     progress,
     simplify,
@@ -108,6 +110,63 @@ def test_state_formulas_on_accepted_prefixes_of_corpus_formulas(small_corpus, sp
             for t, v in enumerate(local[:-1].tolist(), start=1):
                 g, q = progress(g, letters[t - 1]), int(dfa.table[q, v])
                 assert _count(g, props, horizon - t) == _count(reps[q], props, horizon - t)
+
+
+def _state_formulas_letter_by_letter(formula: Formula, dfa) -> list[str]:
+    """The definition of :func:`state_formulas`, one :func:`progress` per state and letter:
+    breadth first, each new state's smallest (size, printed form) progression of the previous
+    layer's representatives; dead states false, the accepting sink true."""
+    n, width = dfa.table.shape
+    sink = dfa.accepting & (dfa.table == np.arange(n)[:, None]).all(axis=1)
+
+    def settle(q, g):
+        return FALSE if dfa.dead[q] else TRUE if sink[q] else g
+
+    out = [None] * n
+    out[0] = settle(0, simplify(formula))
+    layer = [0]
+    while layer:
+        found = {}
+        for q in layer:
+            for v in range(width):
+                d = int(dfa.table[q, v])
+                if out[d] is None:
+                    g = settle(d, progress(out[q], _letter(v, dfa.propositions)))
+                    if d not in found or (g.size, str(g)) < (found[d].size, str(found[d])):
+                        found[d] = g
+        for d, g in found.items():
+            out[d] = g
+        layer = sorted(found)
+    return [str(g) for g in out]
+
+
+# Craft-like formulas: many propositions, the closer-until shape, negated until, nested F/G
+_WIDE = ["((c_a U a) U !(F (c_b U b) U d)) & F ((c_e U e) | f) & (c_d U d)",
+         "G (!a | F ((c_b U b) & F (c_c U c))) & (!d U (c_e U e))",
+         "F ((c_a U a) & X ((c_b U b) U !(c_c U c))) | G !a",
+         "!(F a U G b) & (c U (d & F !e)) & X f"]
+
+
+@pytest.mark.parametrize("split", ["train", "test-16-20"])
+def test_state_formulas_all_letters_at_once_equal_letter_by_letter(small_corpus, split):
+    corpus = read_corpus(small_corpus)
+    formulas = [corpus.record(i).formula for i in corpus.split_indices(split)[:12].tolist()]
+    if split == "train":
+        formulas += [parse(text) for text in _WIDE]
+    for f in formulas:
+        props = sorted(f.propositions())
+        dfa = compile_formula(f, props)
+        assert [str(g) for g in state_formulas(f, dfa)] == _state_formulas_letter_by_letter(
+            f, dfa), str(f)
+
+
+def test_a_chain_with_an_operand_and_its_negation_folds():
+    a, b = parse("a"), parse("b")
+    na, gab = parse("!a"), parse("G (a U b)")
+    assert conj(a, na) == FALSE and disj(na, a) == TRUE
+    assert conj(b, na, parse("c & a")) == FALSE  # through a nested chain, either order
+    assert disj(parse("!(G (a U b))"), b, gab) == TRUE
+    assert conj(a, parse("!b")) == parse("!b & a")  # sorted by printed form; no fold
 
 
 def test_dead_and_accepting_sink_states_are_false_and_true():

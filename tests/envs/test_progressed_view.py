@@ -27,13 +27,21 @@ def _count(f, props, length):
     return count_table(compile_formula(f, props), length, len(props))[length][0]
 
 
-@pytest.mark.parametrize("domain", ["symbol", "craft"])
+@pytest.mark.parametrize(("domain", "floor"), [("symbol", None), ("craft", None), ("craft", 4)])
 def test_the_progressed_tree_means_what_progression_along_the_trace_leaves(
-    domain, symbol_corpus, craft_corpus
+    domain, floor, symbol_corpus, craft_corpus, monkeypatch
 ):
+    """``floor``: a default width below the split's largest progressed tree, so that the env
+    widens to the split's (as the default Craft corpus's test-16-20 needs, 423 > 256 nodes)."""
     corpus = symbol_corpus if domain == "symbol" else craft_corpus
     cls = ltl_envs.SymbolVectorEnv if domain == "symbol" else ltl_envs.CraftVectorEnv
+    if floor is not None:
+        monkeypatch.setattr(ltl_envs.formulas, "PROGRESSED_MAX_NODES", floor)
     env = cls(corpus, "train", 8, seed=3, formula_view="progressed")
+    if floor is not None:  # as wide as the widest tree of the split, and no wider
+        assert env.max_nodes == int(env.bank.state_size.max()) > floor
+        assert env.bank.kinds.shape[1] == env.max_nodes
+        assert env.single_observation_space["formula_kinds"].shape == (env.max_nodes,)
     obs, _ = env.reset(seed=3)
     base = env.bank
     alphabet = base.alphabet

@@ -26,13 +26,13 @@ Tests check the lemma above by exact counting against the DFA state the prefix r
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .errors import UnsupportedFormulaError
-from .formula import CORE_OPERATORS, Formula, _chain_operands
+from .formula import CORE_OPERATORS, Formula, _chain_operands, _print
 
 if TYPE_CHECKING:
     from .automaton import DFA
@@ -52,8 +52,11 @@ def neg(f: Formula) -> Formula:
     return Formula("!", (f,))
 
 
-def _chain(op: str, parts: Iterable[Formula]) -> Formula:
-    """``&`` or ``|`` of ``parts``: flattened, folded, de-duplicated, sorted by printed form."""
+def _chain(op: str, parts: Iterable[Formula], text: Callable[[Formula], str] = str) -> Formula:
+    """``&`` or ``|`` of ``parts``: flattened, folded, de-duplicated, sorted by printed form.
+
+    ``text`` is ``str`` or a memoised equivalent (printing is one-to-one, so equal printed forms
+    are equal formulas)."""
     absorbing, neutral = (FALSE, TRUE) if op == "&" else (TRUE, FALSE)
     seen: dict[str, Formula] = {}
     for p in parts:
@@ -61,11 +64,11 @@ def _chain(op: str, parts: Iterable[Formula]) -> Formula:
             if q == absorbing:
                 return absorbing
             if q != neutral:
-                seen.setdefault(str(q), q)
+                seen.setdefault(text(q), q)
     if not seen:
         return neutral
-    items = set(seen.values())
-    if any(neg(q) in items for q in items):  # f & !f = false, f | !f = true
+    # f & !f = false, f | !f = true: a negated operand whose operand is there too
+    if any(q.op == "!" and text(q.children[0]) in seen for q in seen.values()):
         return absorbing
     ordered = [seen[k] for k in sorted(seen)]
     tree = ordered[0]
@@ -204,6 +207,11 @@ def state_formulas(formula: Formula, dfa: DFA) -> list[Formula]:
     this representative; an environment can then serve progressed formulas by indexing a table
     with its DFA state, as fast as it steps the DFA. What LTL2Action shows its agent after a
     different prefix is an equivalent formula, not always the same tree.
+
+    Each state is progressed through all of its letters at once (:class:`_LetterProgression`),
+    not letter by letter: a Craft formula's DFA can read 4,096 letters in each of hundreds of
+    states, but a subformula progresses to only a few distinct formulas over all of them. The
+    result is the one :func:`progress` gives letter by letter (a test compares the two).
     """
     props = dfa.propositions
     n, width = dfa.table.shape
@@ -215,17 +223,21 @@ def state_formulas(formula: Formula, dfa: DFA) -> list[Formula]:
 
     out[0] = settle(0, simplify(formula))
     layer = [0]
-    letters = [frozenset(p for i, p in enumerate(props) if (v >> i) & 1) for v in range(width)]
+    progression = _LetterProgression(props, width)
     while layer:
         found: dict[int, Formula] = {}
+        unsettled = np.array([g is None for g in out])
         for q in layer:
-            for v in range(width):
-                d = int(dfa.table[q, v])
-                if out[d] is not None:
-                    continue
-                g = settle(d, progress(out[q], letters[v]))  # type: ignore[arg-type]
+            targets = dfa.table[q].astype(np.int64)
+            fresh = unsettled[targets]
+            if not fresh.any():
+                continue
+            codes, results = progression(out[q])  # type: ignore[arg-type]
+            pairs = np.unique(targets[fresh] * len(results) + codes[fresh])
+            for d, k in zip((pairs // len(results)).tolist(), (pairs % len(results)).tolist()):
+                g = settle(d, results[k])
                 best = found.get(d)
-                if best is None or (g.size, str(g)) < (best.size, str(best)):
+                if best is None or progression.rank(g) < progression.rank(best):
                     found[d] = g
         for d, g in found.items():
             out[d] = g
@@ -234,3 +246,105 @@ def state_formulas(formula: Formula, dfa: DFA) -> list[Formula]:
     if missing:
         raise ValueError(f"DFA states {missing} are unreachable from state 0 (not a minimal DFA)")
     return out  # type: ignore[return-value]
+
+
+class _LetterProgression:
+    """:func:`progress` of a formula through every letter of a DFA's alphabet at once.
+
+    Calling it on ``f`` gives ``(codes, results)``: ``progress(f, letter v) == results[codes[v]]``
+    for every letter ``v`` (bit ``i`` of ``v`` is ``propositions[i]``), with ``results``
+    distinct. Built bottom-up by the same constructors as :func:`progress`, node by node, so
+    each node costs numpy work over the letters plus Python work per *distinct* result; results
+    are memoised per subformula, which the states of one DFA share. Printed forms and sizes are
+    memoised per node object (a node's from its children's), because the constructors sort by
+    printed form and the formulas share most of their subtrees.
+    """
+
+    def __init__(self, propositions: tuple[str, ...], width: int) -> None:
+        self._bit = {p: i for i, p in enumerate(propositions)}
+        self._letters = np.arange(width, dtype=np.int64)
+        self._memo: dict[str, tuple[np.ndarray, list[Formula]]] = {}
+        # id(node) -> (node, printed form, size); the node is kept so that its id stays its own
+        self._nodes: dict[int, tuple[Formula, str, int]] = {}
+
+    def _node(self, f: Formula) -> tuple[Formula, str, int]:
+        hit = self._nodes.get(id(f))
+        if hit is None:
+            if f.children:
+                kids = [self._node(c) for c in f.children]
+                hit = (f, _print(f, [k[1] for k in kids]), 1 + sum(k[2] for k in kids))
+            else:
+                hit = (f, str(f), 1)
+            self._nodes[id(f)] = hit
+        return hit
+
+    def text(self, f: Formula) -> str:
+        return self._node(f)[1]
+
+    def rank(self, f: Formula) -> tuple[int, str]:
+        """The order :func:`state_formulas` picks representatives by: size, then printed form."""
+        _, text, size = self._node(f)
+        return size, text
+
+    def __call__(self, f: Formula) -> tuple[np.ndarray, list[Formula]]:
+        key = self.text(f)
+        hit = self._memo.get(key)
+        if hit is None:
+            hit = self._memo[key] = self._progress(f)
+        return hit
+
+    def _constant(self, g: Formula) -> tuple[np.ndarray, list[Formula]]:
+        return np.zeros(len(self._letters), dtype=np.int64), [g]
+
+    def _map(self, part: tuple[np.ndarray, list[Formula]],
+             build: Callable[[Formula], Formula]) -> tuple[np.ndarray, list[Formula]]:
+        codes, results = part
+        return self._distinct(codes, [build(r) for r in results])
+
+    def _pair(self, a: tuple[np.ndarray, list[Formula]], b: tuple[np.ndarray, list[Formula]],
+              build: Callable[[Formula, Formula], Formula]) -> tuple[np.ndarray, list[Formula]]:
+        (ca, ra), (cb, rb) = a, b
+        keys, inverse = np.unique(ca * len(rb) + cb, return_inverse=True)
+        built = [build(ra[k // len(rb)], rb[k % len(rb)]) for k in keys.tolist()]
+        return self._distinct(inverse.reshape(-1), built)
+
+    def _distinct(self, codes: np.ndarray,
+                  results: list[Formula]) -> tuple[np.ndarray, list[Formula]]:
+        """``(codes, results)`` with equal results merged, so that later products stay small."""
+        index: dict[str, int] = {}
+        kept: list[Formula] = []
+        remap = np.empty(len(results), dtype=np.int64)
+        for i, r in enumerate(results):
+            j = index.setdefault(self.text(r), len(kept))
+            if j == len(kept):
+                kept.append(r)
+            remap[i] = j
+        return remap[codes], kept
+
+    def _progress(self, f: Formula) -> tuple[np.ndarray, list[Formula]]:
+        op, text = f.op, self.text
+        if f.is_ap:
+            bit = self._bit.get(f.name)  # type: ignore[arg-type]
+            if bit is None:
+                return self._constant(FALSE)  # a proposition the alphabet never makes true
+            return (self._letters >> bit) & 1, [FALSE, TRUE]
+        if op in ("true", "false"):
+            return self._constant(f)
+        if op == "!":
+            return self._map(self(f.children[0]), neg)
+        if op in ("&", "|"):
+            return self._pair(self(f.children[0]), self(f.children[1]),
+                              lambda a, b: _chain(op, (a, b), text))
+        if op == "X":
+            return self._constant(f.children[0])
+        if op == "F":
+            return self._map(self(f.children[0]), lambda r: _chain("|", (r, f), text))
+        if op == "G":
+            return self._map(self(f.children[0]), lambda r: _chain("&", (r, f), text))
+        if op == "U":
+            left, right = f.children
+            return self._pair(self(right), self(left),
+                              lambda r, lft: _chain("|", (r, _chain("&", (lft, f), text)), text))
+        raise UnsupportedFormulaError(
+            f"progression is defined over ! & | X F G U, not {op!r}; use Formula.to_core() first"
+        )

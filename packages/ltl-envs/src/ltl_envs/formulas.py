@@ -32,12 +32,16 @@ EXPAND_LIMIT = 8
 #: What the observation's formula arrays show: the formula as given, or progressed (see
 #: :class:`FormulaBank`).
 FORMULA_VIEWS = ("static", "progressed")
-#: Default ``max_nodes`` of the progressed view. Why a constant and not the largest tree over all
-#: splits (the static view's rule): progressed trees are known only after every formula's DFA is
-#: built and walked, seconds per split; a fixed width keeps train and test envs of one corpus
-#: on one observation space without that pass. Measured on the default Symbol corpus (300
+#: Smallest default ``max_nodes`` of the progressed view, which is this or the split's largest
+#: progressed tree, whichever is larger. Why a floor and not the largest tree over all splits
+#: (the static view's rule): progressed trees are known only after every formula's DFA is built
+#: and walked, so one split's env cannot know another split's; the networks read trees of any
+#: width (``EnvSpec.check_compatible`` does not compare it), and a floor keeps most corpora's
+#: train and test envs on one observation space. Measured on the default Symbol corpus (300
 #: formulas per split): the largest progressed tree has 23-26 nodes in the size 1-10 splits, 56 in
-#: test-11-15 and 105 in test-16-20 (mean 11 / 17 / 27).
+#: test-11-15 and 105 in test-16-20 (mean 11 / 17 / 27); on the default Craft corpus (closer-until
+#: forms, 1,000 per split) 89 / 92 / 249 / 423 (test-in / 1-10 / 11-15 / 16-20; 11 formulas of
+#: test-16-20 exceed 256; mean 11 / 14 / 21 / 46 over DFA states).
 PROGRESSED_MAX_NODES = 256
 
 
@@ -105,10 +109,12 @@ class FormulaBank:
             if i in chosen:
                 self.formulas.append(f)
                 self.run_formulas.append(g)
-        needed = max(sizes) if view == "static" else PROGRESSED_MAX_NODES
+        split_needed = max(f.size for f in self.run_formulas)
+        # progressed: widened further once the state trees are built (_build_state_trees)
+        needed = max(sizes) if view == "static" else max(PROGRESSED_MAX_NODES, split_needed)
+        self._width_given = max_nodes is not None
         if max_nodes is None:
             max_nodes = needed
-        split_needed = max(f.size for f in self.run_formulas)
         if max_nodes < split_needed:
             raise SelectionError(
                 f"max_nodes={max_nodes} is smaller than the largest formula tree of split "
@@ -143,10 +149,13 @@ class FormulaBank:
         self._dead = np.zeros(256, dtype=bool)
         self._acc_len = 0
         self.dfas: dict[int, DFA] = {}
-        # progressed view: one tree per (formula, DFA state), rows state_base[f] + q
-        self.state_kinds = np.zeros((0, self.max_nodes), dtype=np.int16)
-        self.state_children = np.full((0, self.max_nodes, 2), -1, dtype=np.int16)
-        self.state_mask = np.zeros((0, self.max_nodes), dtype=np.int8)
+        # progressed view: one tree per (formula, DFA state) at row state_base[f] + q, stored
+        # ragged (a Craft test split holds 1.3M nodes in 28k states, 423 in its largest tree):
+        # the tree of row r is nodes state_start[r] .. state_start[r] + state_size[r] - 1
+        self.state_start = np.zeros(0, dtype=np.int64)
+        self.state_size = np.zeros(0, dtype=np.int64)
+        self.state_node_kinds = np.zeros(0, dtype=np.int16)
+        self.state_node_children = np.full((0, 2), -1, dtype=np.int16)
         if view == "progressed":
             self.ensure_compiled(np.arange(n))
             self._build_state_trees()
@@ -212,32 +221,58 @@ class FormulaBank:
     def _build_state_trees(self) -> None:
         from ltl_datagen.progression import state_formulas
 
-        total = self._acc_len
-        kinds = np.zeros((total, self.max_nodes), dtype=np.int16)
-        children = np.full((total, self.max_nodes, 2), -1, dtype=np.int16)
-        mask = np.zeros((total, self.max_nodes), dtype=np.int8)
+        sizes = np.zeros(self._acc_len, dtype=np.int64)
+        kinds: list[np.ndarray] = []
+        children: list[np.ndarray] = []
         for p in range(self.n):
             base = int(self.state_base[p])
             for q, g in enumerate(state_formulas(self.run_formulas[p], self.dfas[p])):
-                if g.size > self.max_nodes:
+                if self._width_given and g.size > self.max_nodes:
                     raise SelectionError(
                         f"formula id {int(self.ids[p])} of split {self.split!r} progresses to a "
                         f"tree of {g.size} nodes in DFA state {q}, more than max_nodes="
-                        f"{self.max_nodes}; pass max_nodes>={g.size}"
+                        f"{self.max_nodes}; pass max_nodes>={g.size} or leave it None"
                     )
                 k, c = g.tree_arrays(self.vocabulary)
-                kinds[base + q, : len(k)] = k
-                children[base + q, : len(k)] = c
-                mask[base + q, : len(k)] = 1
-        self.state_kinds, self.state_children, self.state_mask = kinds, children, mask
+                sizes[base + q] = len(k)
+                kinds.append(k)
+                children.append(c)
+        # rows are appended in state_base order, formula by formula and state by state
+        self.state_size = sizes
+        self.state_start = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.int64)
+        self.state_node_kinds = np.concatenate(kinds).astype(np.int16)
+        self.state_node_children = np.concatenate(children).astype(np.int16).reshape(-1, 2)
+        widest = int(sizes.max())
+        if widest > self.max_nodes:  # only without a given max_nodes: widen to the split's
+            self._widen(widest)
+
+    def _widen(self, width: int) -> None:
+        """Grow ``max_nodes`` (and the static tree arrays, padded) to ``width``."""
+        extra = width - self.max_nodes
+        self.kinds = np.pad(self.kinds, ((0, 0), (0, extra)))
+        self.children = np.pad(self.children, ((0, 0), (0, extra), (0, 0)), constant_values=-1)
+        self.mask = np.pad(self.mask, ((0, 0), (0, extra)))
+        self.max_nodes = width
 
     def trees(self, f: np.ndarray, state: np.ndarray) -> tuple[np.ndarray, ...]:
         """``(kinds, children, mask)`` each environment shows: its formula's tree, or in the
-        progressed view the tree of its DFA state."""
+        progressed view the tree of its DFA state (gathered from the ragged store, padded)."""
         if self.view == "static":
             return self.kinds[f], self.children[f], self.mask[f]
         row = self.state_base[f] + state
-        return self.state_kinds[row], self.state_children[row], self.state_mask[row]
+        size = self.state_size[row]
+        n = len(row)
+        # (env, slot) of every node shown, and where it is stored: work per node, not per slot
+        env = np.repeat(np.arange(n), size)
+        slot = np.arange(len(env)) - np.repeat(np.cumsum(size) - size, size)
+        at = np.repeat(self.state_start[row], size) + slot
+        kinds = np.zeros((n, self.max_nodes), dtype=np.int16)
+        children = np.full((n, self.max_nodes, 2), -1, dtype=np.int16)
+        mask = np.zeros((n, self.max_nodes), dtype=np.int8)
+        kinds[env, slot] = self.state_node_kinds[at]
+        children[env, slot] = self.state_node_children[at]
+        mask[env, slot] = 1
+        return kinds, children, mask
 
     # ------------------------------------------------------------------ stepping
     def local_valuations(self, f: np.ndarray, valuations: np.ndarray) -> np.ndarray:
