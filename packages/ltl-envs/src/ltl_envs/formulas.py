@@ -222,6 +222,8 @@ class FormulaBank:
         from ltl_datagen.progression import state_formulas
 
         sizes = np.zeros(self._acc_len, dtype=np.int64)
+        starts = np.zeros(self._acc_len, dtype=np.int64)
+        stored = 0
         kinds: list[np.ndarray] = []
         children: list[np.ndarray] = []
         for p in range(self.n):
@@ -234,12 +236,11 @@ class FormulaBank:
                         f"{self.max_nodes}; pass max_nodes>={g.size} or leave it None"
                     )
                 k, c = g.tree_arrays(self.vocabulary)
-                sizes[base + q] = len(k)
+                sizes[base + q], starts[base + q] = len(k), stored
+                stored += len(k)
                 kinds.append(k)
                 children.append(c)
-        # rows are appended in state_base order, formula by formula and state by state
-        self.state_size = sizes
-        self.state_start = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.int64)
+        self.state_size, self.state_start = sizes, starts
         self.state_node_kinds = np.concatenate(kinds).astype(np.int16)
         self.state_node_children = np.concatenate(children).astype(np.int16).reshape(-1, 2)
         widest = int(sizes.max())
