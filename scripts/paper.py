@@ -223,9 +223,12 @@ CRAFT_RUNS = [
     # worth 0.48 of its reward) is not queued: `...-val-vaux-g097-s1` was stopped at 14.3M, below
     # all three vaux seeds at every one of its 18 periodic test-in evaluations and at 13-15 of 18
     # on the test splits (ltl-agent's README, "Settings tried for results, Craft")
-    # LTL2Action's progression agent on the recipe is not queued: its progressed view of Craft's
-    # closer-until forms exceeds 256 nodes on a test-16-20 formula and takes minutes per split to
-    # build (ltl-agent's README, "Settings tried for results, Craft")
+    # LTL2Action's progression agent on the recipe: feed-forward like no-time (which scored above
+    # ours at 20M and 40M), the progressed formula carrying the memory no-time lacks (back on the
+    # queue since its progressed view of Craft widens to the split's largest tree, 423 nodes in
+    # test-16-20, and builds a split in about 30 s)
+    Run("progression-rename-commute-clock-bank4096-val-s1", "craft", "progression", 1,
+        CRAFT_STEPS, **CRAFT_RECIPE),
     Run("ours-rename-commute-clock-s2", "craft", "ours", 2, CRAFT_STEPS, rename=True,
         commute=True, clock=True),
     Run("no-structure-s1", "craft", "no-structure", 1, CRAFT_STEPS),
