@@ -182,6 +182,18 @@ def test_show_writes_the_agent_beside_the_planner_on_one_novel_map(craft_run, cr
     np.testing.assert_array_equal(first[CAPTION:, :w], first[CAPTION:, w + GAP:])
     other = side_by_side(craft_run, craft_corpus, fid, seed=5)
     assert not np.array_equal(other.frames[0][CAPTION:, :w], first[CAPTION:, :w])  # new map
+    # the episode `ltl-agent eval --seeds 4` counted for each formula: same map, same outcome
+    from ltl_agent.checkpoint import load_checkpoint
+    from ltl_agent.evaluate import evaluate_split
+
+    agent = load_checkpoint(craft_run).agent()
+    ev = evaluate_split(agent, corpus, "test-in", seed=4, num_envs=3).episodes
+    for k, row in enumerate(ev.ids.tolist()):
+        got = side_by_side(craft_run, craft_corpus, int(row), seed=4)
+        assert got.shortest == ev.shortest[k]
+        assert (got.agent.result == "success") == ev.success[k]
+        assert (got.agent.result == "violation") == ev.violation[k]
+        assert got.agent.steps == (ev.steps[k] if ev.success[k] else ev.length[k]), row
 
     out = tmp_path / "episode.gif"
     args = ["show", str(craft_run), str(craft_corpus), "--formula", str(fid), "--seed", "4",

@@ -285,7 +285,8 @@ def run_cmd(run, formula, seed, horizon, map_seed, views) -> None:
 @click.option("--formula", "formula_id", type=int, required=True, help="Corpus row id.")
 @click.option("--split", default=None, help="Split holding the formula (default: found by id).")
 @click.option("--seed", type=click.IntRange(0, 2**64 - 1), default=0, show_default=True,
-              help="Evaluation seed: which novel maps (never a training map) and which of them.")
+              help="Evaluation seed: the novel map (never a training map) `ltl-agent eval "
+                   "--seeds SEED` gives the formula, so the episode is the one it counted.")
 @click.option("--out", required=True, metavar="PATH",
               help="A .gif file, or a folder for one PNG per step (a path ending in '/' or "
                    "without a suffix).")

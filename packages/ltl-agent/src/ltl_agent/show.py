@@ -3,9 +3,10 @@
 ``ltl-agent show RUN CORPUS --formula ID --out episode.gif`` runs one episode of the run's
 deterministic policy on corpus formula ``ID`` and one episode of the planner's optimal plan on the
 same map, and writes them side by side, frame by frame (the shorter episode holds its last frame).
-The map is a novel one, drawn as in evaluation (``novel_maps`` with ``map_seed`` = ``--seed``), so
-what the GIF shows is zero-shot on both counts when the formula is from a test split: a formula
-and a map the agent never trained on.
+The map is the novel one evaluation with ``--seed`` gives the formula
+(:func:`ltl_agent.evaluate.evaluation_maps`), so the GIF shows the episode ``ltl-agent eval
+--seeds SEED`` counted, and it is zero-shot on both counts when the formula is from a test split:
+a formula and a map the agent never trained on.
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ from ltl_envs.craft.episode import record
 from .checkpoint import load_checkpoint
 from .envs import check_corpus, make_env
 from .errors import LtlAgentError
-from .evaluate import greedy_action
+from .evaluate import evaluation_maps, greedy_action
 from .models import EnvSpec
 
 #: Height of the caption strip above each episode, and the gap between the two.
@@ -62,7 +63,8 @@ def side_by_side(
     run: str | Path, corpus_path: str | Path, formula_id: int, *, split: str | None = None,
     seed: int = 0,
 ) -> Shown:
-    """Both episodes of formula ``formula_id`` on the novel map of ``seed``, as frames."""
+    """Both episodes of formula ``formula_id`` on the novel map evaluation ``seed`` gives it, as
+    frames."""
     ckpt = load_checkpoint(run)
     if ckpt.spec.domain != "craft":
         raise LtlAgentError(
@@ -78,7 +80,7 @@ def side_by_side(
     env = make_env(
         corpus, split, 1, model=ckpt.config.model, spec=ckpt.spec,
         selection=lambda _rng, ids: formula_id,
-        seed=seed, render_mode="rgb_array", autoreset=False, novel_maps=True, map_seed=seed,
+        seed=seed, render_mode="rgb_array", autoreset=False, **evaluation_maps(agent, seed),
     )
     agent.spec.check_compatible(EnvSpec.from_env(env))
     obs, info = env.reset(seed=seed)
