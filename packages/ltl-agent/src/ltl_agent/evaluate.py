@@ -8,6 +8,7 @@ inside [0, 1] and behaves at rates near 0 or 1, where the normal approximation d
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field, fields
 from typing import Any
 
@@ -79,6 +80,7 @@ def evaluate_split(
     max_formulas: int = 0,
     envs: dict | None = None,
     training_maps: bool = False,
+    watch: Callable[[Any, np.ndarray], None] | None = None,
 ) -> SplitResult:
     """Run one deterministic episode on each formula of ``split`` (the first ``max_formulas``).
 
@@ -91,6 +93,11 @@ def evaluate_split(
     the environments are kept and reused. A seeded reset replays them exactly, and what they
     hold is what costs: compiled DFAs, Craft's world graphs and each formula's solvable map, a
     planner search per formula and tried map, minutes per evaluation of a Craft corpus.
+
+    ``watch`` (diagnostics: ``scripts/craft_loops.py``): called before every step with the env
+    and each env slot's episode (its formula's position in the split; ``>= max_formulas`` for a
+    slot past the last counted episode), so a script can read the env's state along the very
+    episodes this evaluation counts without a second copy of this loop.
     """
     # an agent from elsewhere (scripts/sb3_baseline.py wraps SB3) has no config: the static view
     model = getattr(getattr(agent, "config", None), "model", "ours")
@@ -135,6 +142,8 @@ def evaluate_split(
     start = np.ones(n, dtype=bool)
     t = np.zeros(n, dtype=np.int64)
     while done_count < target:
+        if watch is not None:
+            watch(env, episode.copy())
         action, state = greedy_action(agent, obs, state, start)
         obs, reward, term, trunc, info = env.step(action)
         t += 1
