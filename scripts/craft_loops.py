@@ -12,7 +12,8 @@ time-outs (``scripts/craft_by_plan_length.py``); this says whether they wander o
 Prints a markdown table per outcome (success / violation / time-out, and time-outs whose plan
 is 7 or more steps): episodes, how many repeat a state, the mean number of repeated steps (steps
 minus distinct states), and how many end in a cycle (the state before the last step was seen
-earlier in the episode).
+earlier in the episode). An episode that reaches acceptance is read up to that step: what follows
+is holding acceptance to the horizon, where staying put or circling is the job.
 """
 
 from __future__ import annotations
@@ -61,6 +62,8 @@ def loop_table(run: str, corpus_path: str, split: str, seed: int, max_formulas: 
                              f"{int(ep.length[k])} steps (the watch hook missed steps)")
         outcome = ("success" if ep.success[k] else "violation" if ep.violation[k]
                    else "time-out")
+        if ep.steps[k] > 0:  # what follows acceptance is keeping it, not getting there
+            states = states[: int(ep.steps[k])]
         wasted = len(states) - len(set(states))
         cycle = int(states[-1] in states[:-1])
         keys = [outcome]
