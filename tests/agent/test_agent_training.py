@@ -16,6 +16,7 @@ from safetensors.torch import save_file
 
 from ltl_agent.checkpoint import load_checkpoint
 from ltl_agent.config import MODELS, A2CConfig
+from ltl_agent.envs import make_env
 from ltl_agent.errors import (
     CheckpointError,
     ConfigError,
@@ -506,3 +507,33 @@ def test_violation_aux_learns_which_actions_are_fatal_and_resumes(symbol_corpus,
         _config(violation_aux=-1.0).validate()
     with pytest.raises(ConfigError, match="needs lookahead_head"):
         _config(violation_aux=1.0, lookahead_head=False).validate()
+
+
+def test_revisits_reach_the_lookahead_head_and_evaluation_shows_them(symbol_corpus,
+                                                                    craft_corpus, tmp_path):
+    """revisits: the env's observation joins the spec, each action's lookahead row (so the
+    action's logit moves with its own count), evaluation builds envs that show it; Symbol has
+    no world to revisit."""
+    run = train(craft_corpus, tmp_path / "rev",
+                _config(revisits=True, violation_aux=1.0, num_envs=8, total_env_steps=8 * 15 * 2),
+                progress=False, log=lambda m: None)
+    agent = load_checkpoint(run).agent()
+    assert agent.spec.obs["revisits"] == [5]
+    assert agent.lookahead_key[0].in_features == agent.spec.obs["lookahead"][1] + 1
+    corpus = read_corpus(craft_corpus)
+    env = make_env(corpus, "test-in", 2, spec=agent.spec, seed=0)
+    obs, _ = env.reset(seed=0)
+    assert "revisits" in obs
+    start = np.ones(2, dtype=bool)
+    with torch.no_grad():
+        base, _, _ = agent(obs, None, start)
+        bumped = dict(obs, revisits=obs["revisits"].copy())
+        bumped["revisits"][:, 2] = 1.0  # only action 2's successor now looks visited
+        moved, _, _ = agent(bumped, None, start)
+    delta = (moved - base).abs()
+    assert delta[:, 2].min() > 0
+    (result,) = evaluate(agent, corpus, splits=["test-in"], num_envs=4)
+    assert result.formulas == len(corpus.split_indices("test-in"))
+    with pytest.raises(ConfigError, match="revisits is a Craft setting"):
+        train(symbol_corpus, tmp_path / "symbol", _config(revisits=True), progress=False,
+              log=lambda m: None)

@@ -342,6 +342,44 @@ def test_lookahead_can_be_left_out_for_the_papers_observation(craft_corpus):
         CraftVectorEnv(craft_corpus, "train", 2, valuation="yes")
 
 
+def test_revisits_count_earlier_visits_of_each_actions_successor(craft_corpus):
+    """Against a by-hand history: each episode's world states (cell, direction, status) kept
+    as tuples, each action's successor from ``W.step`` on one state, counted in the history."""
+    from ltl_envs.craft.env import REVISIT_CAP
+
+    n = 8
+    env = CraftVectorEnv(craft_corpus, "train", n, seed=3, revisits=True, lookahead=False)
+    assert env.single_observation_space["revisits"].shape == (5,)
+    obs, _ = env.reset()
+    rng = np.random.default_rng(3)
+    history: list[list[tuple]] = [[] for _ in range(n)]
+    capped = repeats = resets = 0
+    for _ in range(80):
+        for i in range(n):
+            now = (int(env.pos[i]), int(env.dir[i]), tuple(env.status[i].tolist()))
+            history[i].append(now)
+            for a in range(5):
+                one = W.WorldBatch(env.objects[i : i + 1], env.pos[i : i + 1],
+                                   env.dir[i : i + 1], env.status[i : i + 1])
+                nxt = W.step(one, np.array([a]))
+                key = (int(nxt.pos[0]), int(nxt.dir[0]), tuple(nxt.status[0].tolist()))
+                count = history[i].count(key)
+                assert obs["revisits"][i, a] == pytest.approx(min(count, REVISIT_CAP)
+                                                              / REVISIT_CAP)
+                capped += count > REVISIT_CAP
+            repeats += len(history[i]) != len(set(history[i]))
+        # mostly left-right moves, so that states repeat
+        obs, _, term, trunc, _ = env.step(rng.choice([2, 3, 4], n))
+        for i in np.flatnonzero(term | trunc):
+            history[i] = []
+            resets += 1
+    assert resets > 10 and repeats > 50 and capped > 0
+    assert "revisits" not in CraftVectorEnv(craft_corpus, "train", 2).observation_space.spaces
+    check_env(CraftEnv(craft_corpus, "train", revisits=True), skip_render_check=True)
+    with pytest.raises(ArgumentError, match="revisits"):
+        CraftVectorEnv(craft_corpus, "train", 2, revisits=1)
+
+
 def test_unsolvable_formula_is_reported_and_served_as_failure(tmp_path):
     path = tmp_path / "hard.parquet"
     write_formula_list(path, {"train": ["G gem & G !gem", "F tree"]}, CRAFT)

@@ -140,6 +140,12 @@ class A2CConfig:
     rest; the grid shows where the robot stands, not which letters (``closer_p``, a ``use``) its
     last move made true. False: the observation Craft runs had before it. Symbol always shows
     its valuation: True there is an error."""
+    revisits: bool = False
+    """Craft, not in the paper: the env's ``revisits`` observation (per action, how often the
+    robot already stood this episode in the world state the action leads to), which the
+    observation encoder reads with the rest and the lookahead head per action beside each
+    action's valuation. Why: the greedy agent's time-outs on long errands mostly circle
+    (``scripts/craft_loops.py``). Symbol has no world: True there is an error."""
     map_bank: int = 256
     """Craft: candidate maps shared by all training formulas (the env's ``map_bank``); each
     formula trains on a pool of 16 solvable maps among them, so the agent meets at most this many

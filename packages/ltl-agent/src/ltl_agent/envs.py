@@ -41,8 +41,8 @@ def make_env(
     """The native batched env (Symbol or Craft, read from the corpus) for ``split``, showing the
     formula as ``model`` reads it (:func:`formula_view`). ``spec``: the EnvSpec of the agent that
     will act, whose observation keys the env then shows (a Craft agent trained without the
-    ``lookahead`` or ``valuation`` observation gets none; one trained with the ``clock`` gets
-    it)."""
+    ``lookahead``, ``valuation`` or ``revisits`` observation gets none; one trained with the
+    ``clock`` gets it)."""
     import ltl_envs
 
     if spec is not None:
@@ -55,6 +55,7 @@ def make_env(
         if spec is not None:
             kwargs.setdefault("lookahead", "lookahead" in spec.obs)
             kwargs.setdefault("valuation", "valuation" in spec.obs)
+            kwargs.setdefault("revisits", "revisits" in spec.obs)
     else:
         raise DomainMismatchError(f"corpus {corpus.path}: unknown domain {domain!r}")
     return cls(corpus, split, num_envs, formula_view=formula_view(model), **kwargs)

@@ -154,7 +154,8 @@ class Agent(nn.Module):
         self.lookahead_query: nn.Module | None = None
         self.lookahead_key: nn.Module | None = None
         if config.lookahead_head and "lookahead" in spec.obs:
-            bits, m = spec.obs["lookahead"][1], config.message
+            # with ``revisits``, each action's row also holds how often its successor was visited
+            bits, m = spec.obs["lookahead"][1] + ("revisits" in spec.obs), config.message
             self.lookahead_query = nn.Linear(config.hidden, m)
             self.lookahead_key = nn.Sequential(nn.Linear(bits, m), nn.Tanh(), nn.Linear(m, m))
         self.violation_query: nn.Module | None = None
@@ -194,7 +195,10 @@ class Agent(nn.Module):
         if self.lookahead_query is not None:
             # Each action also scores the valuation it would give against what the root asks
             # for: choosing a move becomes choosing a valuation, the Symbol agent's skill.
-            keys = self.lookahead_key(tensors["lookahead"].float())  # (N, actions, message)
+            rows = tensors["lookahead"].float()
+            if "revisits" in tensors:
+                rows = torch.cat([rows, tensors["revisits"].float()[:, :, None]], 2)
+            keys = self.lookahead_key(rows)  # (N, actions, message)
             logits = logits + torch.einsum("nm,nam->na", self.lookahead_query(h), keys)
             if self.violation_query is not None:
                 # what the formula makes fatal: trained by the auxiliary loss alone (detached

@@ -157,6 +157,8 @@ def model_and_corpus(
         corpus = f"{corpus}, clock"
     if config.get("valuation"):  # Craft, observed the last step's valuation: its own row
         corpus = f"{corpus}, valuation"
+    if config.get("revisits"):  # Craft, observed each action's revisit count: its own row
+        corpus = f"{corpus}, revisits"
     if results.get("views"):  # evaluated on a view ensemble (ltl-agent eval --views): its own row
         corpus = f"{corpus}, {int(results['views'])} views"
     if results.get("maps") == "training":  # a diagnostic on training maps: its own row

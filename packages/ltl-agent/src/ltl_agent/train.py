@@ -187,6 +187,7 @@ def _train(
     if corpus_domain(corpus) == "craft":
         extra_env["map_bank"] = config.map_bank
         extra_env["valuation"] = config.valuation
+        extra_env["revisits"] = config.revisits
     elif config.map_bank != A2CConfig.map_bank:
         raise ConfigError(f"map_bank is a Craft setting (its maps); {corpus_path} is a "
                           f"{corpus_domain(corpus)} corpus")
@@ -196,6 +197,9 @@ def _train(
     elif config.valuation:
         raise ConfigError(f"valuation is a Craft setting ({corpus_path} is a "
                           f"{corpus_domain(corpus)} corpus, whose observation always shows it)")
+    elif config.revisits:
+        raise ConfigError(f"revisits is a Craft setting (its world states); {corpus_path} is a "
+                          f"{corpus_domain(corpus)} corpus")
     if config.rename:
         extra_env["rename_propositions"] = True
     if config.commute:

@@ -26,6 +26,12 @@ Observation (besides the formula arrays of :mod:`ltl_envs.vector`):
   shows, the letter the DFA last read. The grid shows where the robot is, not which letters its
   last move made true (``closer_p``, a ``use`` at an object), and the formula's progress turns on
   exactly those. With renaming, the renamed episode's bits (as the grid).
+* ``revisits`` (only with ``revisits=True``): float32 (5,): for each action, how often the robot
+  has already stood, this episode, in the world state that action leads to (cell, direction, the
+  resources' status), capped at :data:`REVISIT_CAP` and divided by it. Why: a greedy recurrent
+  agent that times out on a long errand mostly circles (``scripts/craft_loops.py``); this is its
+  own episode's history, nothing the env knows beyond what it has shown, made per-action. A
+  ``use`` that changes no world state (at a workshop) leads where the robot stands: at least 1.
 
 ``rename_propositions=True`` (a training augmentation, :mod:`ltl_envs.vector`) renames the four
 workshops (``tree, toolshed, workbench, factory``) among themselves and the four resources among
@@ -66,6 +72,8 @@ from .maps import MapBank
 from .render import Scene, draw
 
 N_CHANNELS = 11
+#: ``revisits`` counts are capped here (then divided by it, so the feature lies in [0, 1]).
+REVISIT_CAP = 3
 
 
 def craft_propositions(transformed: Formula) -> tuple[str, ...]:
@@ -95,8 +103,9 @@ class CraftVectorEnv(FormulaVectorEnv):
     from training's, so an evaluation with it never meets a map training used: ``ltl-agent eval``
     sets it, with ``map_seed`` = the evaluation seed), ``lookahead`` (True: the ``lookahead``
     observation; False leaves it out, the paper's observation), ``valuation`` (True: the
-    ``valuation`` observation; False leaves it out, as Craft runs trained before it had one). The
-    first three must be >= 1; pool and tries are capped at ``map_bank``.
+    ``valuation`` observation; False leaves it out, as Craft runs trained before it had one),
+    ``revisits`` (False; True: the ``revisits`` observation). The first three must be >= 1;
+    pool and tries are capped at ``map_bank``.
     """
 
     domain = CRAFT
@@ -112,7 +121,7 @@ class CraftVectorEnv(FormulaVectorEnv):
     def __init__(
         self, corpus, split: str = "train", num_envs: int = 1, *, map_pool: int = 16,
         map_bank: int = 256, map_tries: int = 64, map_seed: int = 0, novel_maps: bool = False,
-        lookahead: bool = True, valuation: bool = True, **kwargs: Any,
+        lookahead: bool = True, valuation: bool = True, revisits: bool = False, **kwargs: Any,
     ) -> None:
         # Checked before the corpus is loaded; a pool or a try budget of 0 would otherwise serve
         # every formula as unsolvable without a word.
@@ -122,6 +131,7 @@ class CraftVectorEnv(FormulaVectorEnv):
         map_seed = checks.seed_value("map_seed", map_seed)
         self.lookahead = checks.flag("lookahead", lookahead)  # read by _domain_spaces
         self.valuation = checks.flag("valuation", valuation)
+        self.revisits = checks.flag("revisits", revisits)
         super().__init__(corpus, split, num_envs, **kwargs)
         self.maps = MapBank(self.horizon, bank_size=map_bank, pool_size=map_pool,
                             max_tries=map_tries, map_seed=map_seed,
@@ -136,6 +146,8 @@ class CraftVectorEnv(FormulaVectorEnv):
         self._start_dir = np.zeros(n, dtype=np.int64)
         self._plans = np.full((n, self.horizon), -1, dtype=np.int8)
         self._last_bits = np.zeros((n, len(W.ALPHABET)), dtype=np.int8)
+        # world_id of the state before each step of the current episode (slot t: after t steps)
+        self._visited = np.zeros((n, self.horizon + 1), dtype=np.int64)
         self._features = W.features(self._world())
         f = self.bank.n
         self._pool_start = np.full(f, -1, dtype=np.int64)
@@ -176,6 +188,8 @@ class CraftVectorEnv(FormulaVectorEnv):
             **({"lookahead": gym.spaces.Box(0.0, 1.0, (len(W.ACTIONS), len(W.ALPHABET)),
                                             np.float32)} if self.lookahead else {}),
             **({"valuation": gym.spaces.MultiBinary(len(W.ALPHABET))} if self.valuation else {}),
+            **({"revisits": gym.spaces.Box(0.0, 1.0, (len(W.ACTIONS),), np.float32)}
+               if self.revisits else {}),
         }
 
     def _action_space(self) -> gym.Space:
@@ -261,11 +275,25 @@ class CraftVectorEnv(FormulaVectorEnv):
             "direction": direction,
             "distances": (self._features[1] / W.MAX_DISTANCE).astype(np.float32),
         }
-        if self.lookahead:
-            obs["lookahead"] = W.successors(self._world(), self._features)[1].astype(np.float32)
+        if self.lookahead or self.revisits:
+            after, bits = W.successors(self._world(), self._features)
+            if self.lookahead:
+                obs["lookahead"] = bits.astype(np.float32)
+            if self.revisits:
+                obs["revisits"] = self._revisits(after)
         if self.valuation:
             obs["valuation"] = self._last_bits.copy()
         return obs
+
+    def _revisits(self, after: W.WorldBatch) -> np.ndarray:
+        """Record the current world state at slot ``t`` of the episode's history (a second call
+        at the same step rewrites the same value) and count, per action, the earlier visits of
+        the state it leads to."""
+        self._visited[self._arange, self.t] = self._world().world_id()
+        nxt = after.world_id().reshape(self.num_envs, len(W.ACTIONS))
+        seen = np.arange(self.horizon + 1)[None, :] <= self.t[:, None]
+        count = ((self._visited[:, None, :] == nxt[:, :, None]) & seen[:, None, :]).sum(2)
+        return (np.minimum(count, REVISIT_CAP) / REVISIT_CAP).astype(np.float32)
 
     def _episode_info(self, info: dict[str, Any], done: np.ndarray) -> None:
         info["shortest"] = self.shortest.copy()
