@@ -223,6 +223,12 @@ CRAFT_RUNS = [
     # worth 0.48 of its reward) is not queued: `...-val-vaux-g097-s1` was stopped at 14.3M, below
     # all three vaux seeds at every one of its 18 periodic test-in evaluations and at 13-15 of 18
     # on the test splits (ltl-agent's README, "Settings tried for results, Craft")
+    # vaux-s1-80m's test-16-20 time-outs (evaluation seed 0): 163 of 226 repeat a search state
+    # before the horizon, 130 end in a cycle (scripts/craft_loops.py), while its successes
+    # hardly repeat (31 of 471): the vaux recipe with each move's revisit count in view
+    Run("ours-rename-commute-clock-bank4096-val-vaux-rev-s1", "craft", "ours", 1, CRAFT_STEPS,
+        rename=True, commute=True, clock=True,
+        settings=(*CRAFT_RECIPE["settings"], "violation_aux=1.0", "revisits=true")),
     # LTL2Action's progression agent on the recipe: feed-forward like no-time (which scored above
     # ours at 20M and 40M), the progressed formula carrying the memory no-time lacks (back on the
     # queue since its progressed view of Craft widens to the split's largest tree, 423 nodes in
