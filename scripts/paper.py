@@ -225,7 +225,9 @@ CRAFT_RUNS = [
     # on the test splits (ltl-agent's README, "Settings tried for results, Craft")
     # vaux-s1-80m's test-16-20 time-outs (evaluation seed 0): 163 of 226 repeat a search state
     # before the horizon, 130 end in a cycle (scripts/craft_loops.py), while its successes
-    # hardly repeat (31 of 471): the vaux recipe with each move's revisit count in view
+    # hardly repeat (31 of 471): the vaux recipe with each move's revisit count in view (at 20M:
+    # fewer cycles, 91 against vaux seed 1's 152, but more violations and no more successes;
+    # not kept)
     Run("ours-rename-commute-clock-bank4096-val-vaux-rev-s1", "craft", "ours", 1, CRAFT_STEPS,
         rename=True, commute=True, clock=True,
         settings=(*CRAFT_RECIPE["settings"], "violation_aux=1.0", "revisits=true")),
