@@ -22,22 +22,6 @@ _CRAFT_STEP = re.compile(
 )
 
 
-def _tiny_run(corpus, out, num_envs: int):
-    config = A2CConfig(num_envs=num_envs, total_env_steps=num_envs * 15, eval_interval=0,
-                       log_interval=1, threads=1)
-    return train(corpus, out, config, progress=False, log=lambda m: None)
-
-
-@pytest.fixture(scope="module")
-def symbol_run(symbol_corpus, tmp_path_factory):
-    return _tiny_run(symbol_corpus, tmp_path_factory.mktemp("run") / "symbol", 16)
-
-
-@pytest.fixture(scope="module")
-def craft_run(craft_corpus, tmp_path_factory):
-    return _tiny_run(craft_corpus, tmp_path_factory.mktemp("run") / "craft", 4)
-
-
 def _invoke(*args: str):
     return CliRunner().invoke(main, ["run", *map(str, args)])
 

@@ -10,20 +10,10 @@ import numpy as np
 import pytest
 
 from ltl_agent.checkpoint import load_checkpoint
-from ltl_agent.config import A2CConfig
 from ltl_agent.evaluate import evaluate_split
-from ltl_agent.train import train
 from ltl_datagen import read_corpus
 
 SCRIPT = Path(__file__).resolve().parents[2] / "scripts" / "craft_loops.py"
-
-
-@pytest.fixture(scope="module")
-def craft_run(craft_corpus, tmp_path_factory):
-    config = A2CConfig(num_envs=4, total_env_steps=4 * 15, eval_interval=0, log_interval=1,
-                       threads=1)
-    return train(craft_corpus, tmp_path_factory.mktemp("run") / "craft", config,
-                 progress=False, log=lambda m: None)
 
 
 def _script():
@@ -75,9 +65,6 @@ def test_loop_table_accounts_for_every_episode(craft_run, craft_corpus, capsys):
         assert 0 <= cycles <= repeating <= n
 
 
-def test_a_symbol_run_is_refused(symbol_corpus, tmp_path):
-    config = A2CConfig(num_envs=4, total_env_steps=4 * 15, eval_interval=0, log_interval=1,
-                       threads=1)
-    run = train(symbol_corpus, tmp_path / "symbol", config, progress=False, log=lambda m: None)
+def test_a_symbol_run_is_refused(symbol_run, symbol_corpus):
     with pytest.raises(SystemExit, match="a symbol run; loops are a Craft probe"):
-        _script().main([str(run), str(symbol_corpus)])
+        _script().main([str(symbol_run), str(symbol_corpus)])

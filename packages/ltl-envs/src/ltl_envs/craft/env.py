@@ -276,20 +276,21 @@ class CraftVectorEnv(FormulaVectorEnv):
             "distances": (self._features[1] / W.MAX_DISTANCE).astype(np.float32),
         }
         if self.lookahead or self.revisits:
-            after, bits = W.successors(self._world(), self._features)
+            world = self._world()
+            after, bits = W.successors(world, self._features)
             if self.lookahead:
                 obs["lookahead"] = bits.astype(np.float32)
             if self.revisits:
-                obs["revisits"] = self._revisits(after)
+                obs["revisits"] = self._revisits(world, after)
         if self.valuation:
             obs["valuation"] = self._last_bits.copy()
         return obs
 
-    def _revisits(self, after: W.WorldBatch) -> np.ndarray:
-        """Record the current world state at slot ``t`` of the episode's history (a second call
+    def _revisits(self, world: W.WorldBatch, after: W.WorldBatch) -> np.ndarray:
+        """Record the current ``world`` at slot ``t`` of the episode's history (a second call
         at the same step rewrites the same value) and count, per action, the earlier visits of
-        the state it leads to."""
-        self._visited[self._arange, self.t] = self._world().world_id()
+        the state it leads to (``after``: :func:`~ltl_envs.craft.world.successors`' states)."""
+        self._visited[self._arange, self.t] = world.world_id()
         nxt = after.world_id().reshape(self.num_envs, len(W.ACTIONS))
         seen = np.arange(self.horizon + 1)[None, :] <= self.t[:, None]
         count = ((self._visited[:, None, :] == nxt[:, :, None]) & seen[:, None, :]).sum(2)
