@@ -27,6 +27,7 @@ from ltl_agent.checkpoint import load_checkpoint
 from ltl_agent.errors import LtlAgentError
 from ltl_agent.evaluate import evaluate_split
 from ltl_datagen import read_corpus
+from ltl_datagen.errors import LtlDatagenError
 from ltl_envs.craft.world import WorldBatch
 
 #: Plans at least this long count as long errands (scripts/craft_by_plan_length.py's last bucket).
@@ -34,12 +35,15 @@ LONG = 7
 
 
 def loop_table(run: str, corpus_path: str, split: str, seed: int, max_formulas: int = 0) -> str:
-    ckpt = load_checkpoint(run)
-    ckpt.config.configure_torch()
-    agent = ckpt.agent()
-    if agent.spec.domain != "craft":
-        raise SystemExit(f"{run}: a {agent.spec.domain} run; loops are a Craft probe")
-    corpus = read_corpus(corpus_path)
+    try:
+        ckpt = load_checkpoint(run)
+        ckpt.config.configure_torch()
+        agent = ckpt.agent()
+        if agent.spec.domain != "craft":
+            raise SystemExit(f"{run}: a {agent.spec.domain} run; loops are a Craft probe")
+        corpus = read_corpus(corpus_path)
+    except (LtlAgentError, LtlDatagenError) as e:
+        raise SystemExit(f"error: {e}") from None
     visited: dict[int, list[tuple[int, int]]] = defaultdict(list)
 
     def watch(env, episode: np.ndarray) -> None:

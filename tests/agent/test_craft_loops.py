@@ -65,6 +65,13 @@ def test_loop_table_accounts_for_every_episode(craft_run, craft_corpus, capsys):
         assert 0 <= cycles <= repeating <= n
 
 
-def test_a_symbol_run_is_refused(symbol_run, symbol_corpus):
+def test_a_symbol_run_a_missing_run_and_a_corrupt_corpus_are_one_line_errors(
+        symbol_run, symbol_corpus, craft_run, tmp_path):
     with pytest.raises(SystemExit, match="a symbol run; loops are a Craft probe"):
         _script().main([str(symbol_run), str(symbol_corpus)])
+    with pytest.raises(SystemExit, match=r"^error: no checkpoint at"):
+        _script().main([str(tmp_path / "none"), str(symbol_corpus)])
+    bad = tmp_path / "bad.parquet"
+    bad.write_bytes(b"not parquet")
+    with pytest.raises(SystemExit, match=r"^error: .*bad\.parquet"):
+        _script().main([str(craft_run), str(bad)])
