@@ -237,6 +237,12 @@ CRAFT_RUNS = [
     # test-16-20, and builds a split in about 30 s)
     Run("progression-rename-commute-clock-bank4096-val-s1", "craft", "progression", 1,
         CRAFT_STEPS, **CRAFT_RECIPE),
+    # progression-...-val-s1 at 20M scored 0.479 / 0.431 / 0.375 / 0.307, below vaux seed 1
+    # (0.600 / 0.532 / 0.461 / 0.356), but far above every tree run on Craft's families: the
+    # same agent with the fatal-move loss, whose early violations are what vaux cut on the tree
+    Run("progression-rename-commute-clock-bank4096-val-vaux-s1", "craft", "progression", 1,
+        CRAFT_STEPS, rename=True, commute=True, clock=True,
+        settings=(*CRAFT_RECIPE["settings"], "violation_aux=1.0")),
     Run("ours-rename-commute-clock-s2", "craft", "ours", 2, CRAFT_STEPS, rename=True,
         commute=True, clock=True),
     Run("no-structure-s1", "craft", "no-structure", 1, CRAFT_STEPS),
