@@ -137,6 +137,40 @@ def test_bad_eval_options_are_one_line_errors(symbol_corpus, tmp_path):
     assert not (run / "eval.json").exists()
 
 
+def test_eval_never_silently_replaces_another_evaluation(symbol_run, symbol_corpus, tmp_path):
+    """Without --json-out, eval writes the run's eval.json, which the results tables read: an
+    evaluation with other settings (seeds, formulas, views, corpus) is refused there before
+    anything runs, the file unchanged; the same evaluation again replaces it."""
+    run = tmp_path / "run"
+    shutil.copytree(symbol_run, run)
+    target = run / "eval.json"
+    r = CliRunner().invoke(main, ["eval", str(run), str(symbol_corpus), "--seeds", "0,1"])
+    assert r.exit_code == 0, r.output
+    full = target.read_bytes()
+    other = tmp_path / "other.parquet"
+    shutil.copy(symbol_corpus, other)
+    for args, message in [(["--seeds", "0"], "seeds [0, 1] -> [0]"),
+                          (["--seeds", "0,1", "--max-formulas", "1"], "formulas"),
+                          (["--seeds", "0,1", "--split", "test-in"], "formulas"),
+                          (["--seeds", "0,1", "--views", "2"], "views 1 -> 2")]:
+        r = CliRunner().invoke(main, ["eval", str(run), str(symbol_corpus), *args])
+        _assert_clean_error(r, message)
+        assert "--json-out" in r.output and target.read_bytes() == full
+    r = CliRunner().invoke(main, ["eval", str(run), str(other), "--seeds", "0,1"])
+    _assert_clean_error(r, "corpus symbol.parquet -> other.parquet")
+    side = tmp_path / "one-seed.json"
+    r = CliRunner().invoke(main, ["eval", str(run), str(symbol_corpus), "--seeds", "0",
+                                  "--json-out", str(side)])
+    assert r.exit_code == 0, r.output
+    assert {x["seed"] for x in json.loads(side.read_text())["results"]} == {0}
+    r = CliRunner().invoke(main, ["eval", str(run), str(symbol_corpus), "--seeds", "1,0"])
+    assert r.exit_code == 0, r.output  # the same evaluation (seed order aside) may replace it
+    target.write_text("{not json")
+    r = CliRunner().invoke(main, ["eval", str(run), str(symbol_corpus)])
+    _assert_clean_error(r, "not an evaluation this command can read")
+    assert target.read_text() == "{not json"
+
+
 def _assert_clean_error(result, message: str) -> None:
     """A non-zero exit through click with ``message``, not an exception escaping the command."""
     assert result.exit_code != 0, result.output

@@ -205,7 +205,7 @@ def eval_cmd(run, corpus, seeds, splits, num_envs, max_formulas, json_out, per_f
 
     from .checkpoint import checkpoint_path, load_checkpoint
     from .evaluate import evaluate
-    from .files import check_writable
+    from .files import check_default_results, check_writable
 
     path = Path(json_out) if json_out else checkpoint_path(run).parent / "eval.json"
     ckpt = _run(load_checkpoint, run)
@@ -226,7 +226,16 @@ def eval_cmd(run, corpus, seeds, splits, num_envs, max_formulas, json_out, per_f
                                  param_hint="--seeds") from None
     if not seed_list:
         raise click.BadParameter("give at least one seed", param_hint="--seeds")
-    results = _run(evaluate, agent, data, list(splits) or None, seed_list, num_envs, max_formulas,
+    split_list = list(splits) or [s for s in data.splits if s != "train"] or ["train"]
+    counts = {}
+    for s in split_list:
+        n = _run(data.split_indices, s).size
+        counts[s] = min(n, max_formulas) if max_formulas else n
+    if not json_out:
+        _run(check_default_results, path, {
+            "corpus": Path(corpus).name, "seeds": sorted(set(seed_list)), "formulas": counts,
+            "views": views, "maps": "training" if training_maps else "novel"})
+    results = _run(evaluate, agent, data, split_list, seed_list, num_envs, max_formulas,
                    views=views, training_maps=training_maps)
     click.echo(f"{'split':<12} {'seed':>4} {'n':>6} {'success':>8} {'95% CI':>17} "
                f"{'steps':>6} {'gap':>6}")

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import json
 import os
 from pathlib import Path
+from typing import Any
 
 from .errors import LtlAgentError
 
@@ -18,3 +20,39 @@ def check_writable(path: Path) -> None:
         raise LtlAgentError(f"cannot write {path}: the directory {parent} does not exist")
     if not os.access(parent, os.W_OK | os.X_OK):
         raise LtlAgentError(f"cannot write {path}: the directory {parent} is not writable")
+
+
+def _settings(payload: dict[str, Any]) -> dict[str, Any]:
+    """What an ``eval`` results file evaluated: corpus file, seeds, formulas per split, views and
+    maps (the keys :func:`check_default_results` compares)."""
+    results = payload["results"]
+    formulas: dict[str, int] = {}
+    for r in results:
+        formulas[r["split"]] = int(r["formulas"])
+    return {"corpus": Path(payload["corpus"]).name,
+            "seeds": sorted({int(r["seed"]) for r in results}), "formulas": formulas,
+            "views": int(payload.get("views", 1)), "maps": payload.get("maps", "novel")}
+
+
+def check_default_results(path: Path, settings: dict[str, Any]) -> None:
+    """:class:`LtlAgentError` if ``path`` (a run's own ``eval.json``, written when no
+    ``--json-out`` is given) holds an evaluation with other ``settings`` than the one about to
+    replace it.
+
+    Why: the run's ``eval.json`` is what results tables read; a quick diagnostic (one seed, 8
+    views, training maps, another corpus) must not silently replace the full evaluation. The
+    same evaluation again (after more training, say) may replace it.
+    """
+    path = Path(path)
+    if not path.exists():
+        return
+    try:
+        old = _settings(json.loads(path.read_text()))
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise LtlAgentError(f"{path} exists but is not an evaluation this command can read "
+                            f"({exc}); give --json-out, or move it away") from None
+    differ = [f"{k} {old[k]} -> {settings[k]}" for k in settings if old.get(k) != settings[k]]
+    if differ:
+        raise LtlAgentError(f"{path} holds an evaluation with other settings ("
+                            + "; ".join(differ) + "); give --json-out to write this one "
+                            "elsewhere, or move that file away")
