@@ -136,7 +136,7 @@ def test_augmentations_and_changed_learning_settings_get_their_own_rows(base_run
     changes = {"c1": {"rename": True, "commute": True}, "k1": {"clock": True},
                "h1": {"hidden": 128}, "e1": {"rename": True, "entropy_coef": 0.01},
                "v1": {"valuation": True}, "a1": {"violation_aux": 1.0, "curriculum_start": 7},
-               "r1": {"revisits": True}}
+               "r1": {"revisits": True}, "b1": {"plan_bias": 2.0}}
     runs = [plain, other_seed]
     for name, change in changes.items():
         run = _variant(base_run, tmp_path, name, "ours", 1, {"test-in": 0.5, "test-1-10": 0.5})
@@ -153,7 +153,7 @@ def test_augmentations_and_changed_learning_settings_get_their_own_rows(base_run
     assert [set(label.split(", ")) - base for label in labels] == [
         set(), {"renamed", "commuted"}, {"clock"}, {"hidden=128"},
         {"renamed", "entropy_coef=0.01"}, {"valuation"},
-        {"violation_aux=1.0", "curriculum_start=7"}, {"revisits"}]
+        {"violation_aux=1.0", "curriculum_start=7"}, {"revisits"}, {"plan_bias=2.0"}]
     assert "| 1,2 |" in result.output  # the two plain seeds share a row
 
 

@@ -537,3 +537,39 @@ def test_revisits_reach_the_lookahead_head_and_evaluation_shows_them(symbol_corp
     with pytest.raises(ConfigError, match="revisits is a Craft setting"):
         train(symbol_corpus, tmp_path / "symbol", _config(revisits=True), progress=False,
               log=lambda m: None)
+
+
+def test_plan_bias_reaches_the_training_env_only(symbol_corpus, craft_corpus, tmp_path,
+                                                 monkeypatch):
+    """plan_bias: the training env draws its pool maps biased (and again on --resume), the
+    evaluation envs (novel maps, one per formula and seed) never; Symbol has no maps."""
+    import ltl_agent.evaluate as ev
+    import ltl_agent.train as tr
+
+    built = []
+    for module in (tr, ev):
+        real = module.make_env
+
+        def spy(*args, _real=real, _where=module.__name__, **kwargs):
+            env = _real(*args, **kwargs)
+            built.append((_where, env.plan_bias))
+            return env
+
+        monkeypatch.setattr(module, "make_env", spy)
+    config = _config(plan_bias=2.0, num_envs=8, total_env_steps=8 * 15 * 2, eval_interval=1,
+                     eval_max_formulas=2)
+    run = train(craft_corpus, tmp_path / "bias", config, progress=False, log=lambda m: None)
+    assert load_checkpoint(run).config.plan_bias == 2.0
+    assert ("ltl_agent.train", 2.0) in built
+    assert {b for where, b in built if where == "ltl_agent.evaluate"} == {0.0}
+    built.clear()
+    more = config.total_env_steps + 8 * 15
+    train(craft_corpus, tmp_path / "bias", None, resume=True, total_env_steps=more,
+          progress=False, log=lambda m: None)
+    assert ("ltl_agent.train", 2.0) in built
+    with pytest.raises(ConfigError, match="plan_bias is a Craft setting"):
+        train(symbol_corpus, tmp_path / "symbol", _config(plan_bias=1.0), progress=False,
+              log=lambda m: None)
+    for bad, message in [(-1.0, "plan_bias must be >= 0"), (17.0, "at most 16")]:
+        with pytest.raises(ConfigError, match=message):
+            _config(plan_bias=bad).validate()

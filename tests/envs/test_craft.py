@@ -605,3 +605,82 @@ def test_action_violations_predict_the_violation_of_the_action_taken(craft_corpu
     assert fatal > 20 and safe > 2000
     with pytest.raises(LtlEnvsError, match="valuations"):
         env.would_violate(np.zeros((n + 1, 5), dtype=np.int64))
+
+
+@pytest.mark.parametrize("bias", [1.0, 2.5])
+def test_plan_bias_draws_pool_maps_in_proportion_to_their_shortest_plan(craft_corpus, bias):
+    """With ``plan_bias=b`` each episode's map is one of its formula's pool, drawn with
+    probability proportional to ``shortest ** b``: the drawn plans' frequencies per formula
+    match that law (a chi-square bound over thousands of resets); 0 is the uniform draw."""
+    n = 64
+    env = CraftVectorEnv(craft_corpus, "train", n, plan_bias=bias)
+    env.precompute()
+    counts: dict[int, dict[int, int]] = {}
+    for seed in range(60):
+        env.reset(seed=1000 * seed)
+        for i in range(n):
+            p = int(env.f[i])
+            a, m = env._pool_start[p], env._pool_len[p]
+            pool = env._pool_map[a : a + m]
+            # the world the env set up is one of the pool's maps, with that map's plan
+            hits = [k for k, j in enumerate(pool)
+                    if np.array_equal(env.maps.objects[j], env.objects[i])
+                    and env.maps.robot[j] == env.pos[i] and env.maps.direction[j] == env.dir[i]]
+            assert hits and env.shortest[i] in env._pool_shortest[a : a + m][hits]
+            c = counts.setdefault(p, {})
+            c[int(env.shortest[i])] = c.get(int(env.shortest[i]), 0) + 1
+    varied = 0
+    for p, c in counts.items():
+        a, m = env._pool_start[p], env._pool_len[p]
+        plans = env._pool_shortest[a : a + m].astype(float)
+        values = sorted(set(plans.tolist()))
+        if len(values) < 2:
+            continue
+        varied += 1
+        total = sum(c.values())
+        w = {v: (plans == v).sum() * v**bias for v in values}
+        z = sum(w.values())
+        chi2 = sum((c.get(int(v), 0) - total * w[v] / z) ** 2 / (total * w[v] / z) for v in values)
+        assert chi2 < 4 * len(values) + 20, (p, c, w)
+    assert varied >= 3
+    with pytest.raises(ArgumentError, match="plan_bias"):
+        CraftVectorEnv(craft_corpus, "train", 2, plan_bias=-1)
+    with pytest.raises(ArgumentError, match="plan_bias"):
+        CraftVectorEnv(craft_corpus, "train", 2, plan_bias=float("nan"))
+
+
+def test_plan_bias_shifts_draws_to_long_plans_and_zero_changes_nothing(craft_corpus):
+    """More bias, longer drawn plans on average; ``plan_bias=0`` replays the default env."""
+    means = []
+    for bias in (0.0, 2.0, 6.0):
+        env = CraftVectorEnv(craft_corpus, "train", 256, plan_bias=bias)
+        drawn = []
+        for seed in range(10):
+            env.reset(seed=seed * 256)
+            drawn.append(env.shortest.copy())
+        means.append(np.concatenate(drawn).mean())
+    assert means[0] < means[1] < means[2]
+    plain, zero = (CraftVectorEnv(craft_corpus, "train", 16, seed=4, **kw)
+                   for kw in ({}, {"plan_bias": 0}))
+    a, b = plain.reset()[0], zero.reset()[0]
+    for _ in range(20):
+        for key in a:
+            np.testing.assert_array_equal(a[key], b[key])
+        act = np.random.default_rng(0).integers(0, 5, 16)
+        a, b = plain.step(act)[0], zero.step(act)[0]
+
+
+def test_plan_bias_keeps_a_draw_next_to_one_in_its_own_pool(craft_corpus, monkeypatch):
+    """ordinal + (1 - 2**-53) rounds to ordinal + 1 in float64: the draw must still give the
+    formula's last pool map, not the next pool's first."""
+    from ltl_envs import rng
+
+    env = CraftVectorEnv(craft_corpus, "train", 32, plan_bias=1.0)
+    env.precompute()
+    monkeypatch.setattr(rng, "to_unit", lambda u: np.full(u.shape, 1 - 2.0**-53))
+    env.reset(seed=0)
+    for i in range(32):
+        p = int(env.f[i])
+        last = env._pool_map[env._pool_start[p] + env._pool_len[p] - 1]
+        assert env.maps.robot[last] == env.pos[i]
+        np.testing.assert_array_equal(env.maps.objects[last], env.objects[i])

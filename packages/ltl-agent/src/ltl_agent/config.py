@@ -146,6 +146,12 @@ class A2CConfig:
     observation encoder reads with the rest and the lookahead head per action beside each
     action's valuation. Why: the greedy agent's time-outs on long errands mostly circle
     (``scripts/craft_loops.py``). Symbol has no world: True there is an error."""
+    plan_bias: float = 0.0
+    """Craft, not in the paper: training episodes draw their formula's pool maps with probability
+    proportional to the planner's shortest plan on each map to this power (the env's
+    ``plan_bias``; 0: uniformly, as evaluation's novel maps are drawn). Why: the agent fails long
+    errands (test-16-20 needs 7+ steps on 39% of its episodes, uniform training draws on 20%);
+    2 makes them 36% of training draws. Symbol has no maps: another value there is an error."""
     map_bank: int = 256
     """Craft: candidate maps shared by all training formulas (the env's ``map_bank``); each
     formula trains on a pool of 16 solvable maps among them, so the agent meets at most this many
@@ -174,7 +180,7 @@ class A2CConfig:
             if getattr(self, name) <= 0:
                 raise ConfigError(f"{name} must be positive, got {getattr(self, name)}")
         for name in ("threads", "eval_interval", "eval_max_formulas", "curriculum_start",
-                     "entropy_coef", "value_coef", "violation_aux"):
+                     "entropy_coef", "value_coef", "violation_aux", "plan_bias"):
             if getattr(self, name) < 0:
                 raise ConfigError(f"{name} must be >= 0, got {getattr(self, name)}")
         for name in ("lr_decay_at", "lr_decay", "rmsprop_alpha", "curriculum_threshold"):
@@ -189,6 +195,9 @@ class A2CConfig:
         if self.tree_batching not in TREE_BATCHINGS:
             raise ConfigError(f"tree_batching must be one of {', '.join(TREE_BATCHINGS)}, got "
                               f"{self.tree_batching!r}")
+        if self.plan_bias > 16:
+            raise ConfigError(f"plan_bias must be at most 16 (a pool's longest plan alone), got "
+                              f"{self.plan_bias}")
         if self.violation_aux and not self.lookahead_head:
             raise ConfigError("violation_aux scores the lookahead head's valuation embedding: "
                               "it needs lookahead_head=true")

@@ -31,7 +31,7 @@ from .metrics import read_metrics
 RECIPE_FIELDS = (
     "hidden", "message", "embedding", "num_envs", "rollout_steps", "lr", "lr_decay_at",
     "lr_decay", "gamma", "gae_lambda", "entropy_coef", "value_coef", "max_grad_norm",
-    "curriculum", "curriculum_start", "map_bank", "violation_aux",
+    "curriculum", "curriculum_start", "map_bank", "violation_aux", "plan_bias",
 )
 #: The split the sample-efficiency column follows, and the success it waits for.
 EFFICIENCY_SPLIT = "test-1-10"

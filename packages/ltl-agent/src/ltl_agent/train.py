@@ -188,6 +188,8 @@ def _train(
         extra_env["map_bank"] = config.map_bank
         extra_env["valuation"] = config.valuation
         extra_env["revisits"] = config.revisits
+        if config.plan_bias:  # left out at 0, so runs before it build the env they built
+            extra_env["plan_bias"] = config.plan_bias
     elif config.map_bank != A2CConfig.map_bank:
         raise ConfigError(f"map_bank is a Craft setting (its maps); {corpus_path} is a "
                           f"{corpus_domain(corpus)} corpus")
@@ -199,6 +201,9 @@ def _train(
                           f"{corpus_domain(corpus)} corpus, whose observation always shows it)")
     elif config.revisits:
         raise ConfigError(f"revisits is a Craft setting (its world states); {corpus_path} is a "
+                          f"{corpus_domain(corpus)} corpus")
+    elif config.plan_bias:
+        raise ConfigError(f"plan_bias is a Craft setting (its maps' plans); {corpus_path} is a "
                           f"{corpus_domain(corpus)} corpus")
     if config.rename:
         extra_env["rename_propositions"] = True
