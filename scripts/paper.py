@@ -231,6 +231,13 @@ CRAFT_RUNS = [
     Run("ours-rename-commute-clock-bank4096-val-vaux-rev-s1", "craft", "ours", 1, CRAFT_STEPS,
         rename=True, commute=True, clock=True,
         settings=(*CRAFT_RECIPE["settings"], "violation_aux=1.0", "revisits=true")),
+    # vaux-s1-80m fails long errands: on test-16-20, evaluation seed 0, 0.24 success on plans of
+    # 7+ steps (39% of its episodes) against 0.70 on 1-2 (test-in's 7+: 0.47, 20% of its
+    # episodes), and 163 of its 226 time-outs are on such plans: the vaux recipe with training
+    # maps drawn in proportion to shortest plan ** 2 (7+ step plans 36% of training draws)
+    Run("ours-rename-commute-clock-bank4096-val-vaux-pb2-s1", "craft", "ours", 1, CRAFT_STEPS,
+        rename=True, commute=True, clock=True,
+        settings=(*CRAFT_RECIPE["settings"], "violation_aux=1.0", "plan_bias=2.0")),
     # LTL2Action's progression agent on the recipe: feed-forward like no-time (which scored above
     # ours at 20M and 40M), the progressed formula carrying the memory no-time lacks (back on the
     # queue since its progressed view of Craft widens to the split's largest tree, 423 nodes in
