@@ -238,6 +238,11 @@ CRAFT_RUNS = [
     Run("ours-rename-commute-clock-bank4096-val-vaux-pb2-s1", "craft", "ours", 1, CRAFT_STEPS,
         rename=True, commute=True, clock=True,
         settings=(*CRAFT_RECIPE["settings"], "violation_aux=1.0", "plan_bias=2.0")),
+    # its first 6 periodic evaluations: test-16-20 above all three vaux seeds at the last 3,
+    # test-in below all three at 5: a second seed, to tell that from seed 1's luck
+    Run("ours-rename-commute-clock-bank4096-val-vaux-pb2-s2", "craft", "ours", 2, CRAFT_STEPS,
+        rename=True, commute=True, clock=True,
+        settings=(*CRAFT_RECIPE["settings"], "violation_aux=1.0", "plan_bias=2.0")),
     # LTL2Action's progression agent on the recipe: feed-forward like no-time (which scored above
     # ours at 20M and 40M), the progressed formula carrying the memory no-time lacks (back on the
     # queue since its progressed view of Craft widens to the split's largest tree, 423 nodes in
@@ -247,6 +252,8 @@ CRAFT_RUNS = [
     # progression-...-val-s1 at 20M scored 0.479 / 0.431 / 0.375 / 0.307, below vaux seed 1
     # (0.600 / 0.532 / 0.461 / 0.356), but far above every tree run on Craft's families: the
     # same agent with the fatal-move loss, whose early violations are what vaux cut on the tree
+    # (stopped at 7.9M: at its 10 periodic evaluations below progression seed 1 at 5 / 5 / 7 / 8
+    # and above it at 4 / 5 / 3 / 2 per split; not kept)
     Run("progression-rename-commute-clock-bank4096-val-vaux-s1", "craft", "progression", 1,
         CRAFT_STEPS, rename=True, commute=True, clock=True,
         settings=(*CRAFT_RECIPE["settings"], "violation_aux=1.0")),
