@@ -10,6 +10,8 @@ import pytest
 from click.testing import CliRunner
 
 from ltl_agent.cli import main
+from ltl_agent.errors import LtlAgentError
+from ltl_agent.files import check_default_results
 from ltl_agent.plot import run_labels
 
 
@@ -139,8 +141,9 @@ def test_bad_eval_options_are_one_line_errors(symbol_corpus, tmp_path):
 
 def test_eval_never_silently_replaces_another_evaluation(symbol_run, symbol_corpus, tmp_path):
     """Without --json-out, eval writes the run's eval.json, which the results tables read: an
-    evaluation with other settings (seeds, formulas, views, corpus) is refused there before
-    anything runs, the file unchanged; the same evaluation again replaces it."""
+    evaluation that does not cover it (fewer seeds or formulas, other views or corpus) is
+    refused there before anything runs, the file unchanged; the same or a fuller one replaces
+    it."""
     run = tmp_path / "run"
     shutil.copytree(symbol_run, run)
     target = run / "eval.json"
@@ -150,12 +153,20 @@ def test_eval_never_silently_replaces_another_evaluation(symbol_run, symbol_corp
     other = tmp_path / "other.parquet"
     shutil.copy(symbol_corpus, other)
     for args, message in [(["--seeds", "0"], "seeds [0, 1] -> [0]"),
+                          (["--seeds", "0,2"], "seeds [0, 1] -> [0, 2]"),
                           (["--seeds", "0,1", "--max-formulas", "1"], "formulas"),
-                          (["--seeds", "0,1", "--split", "test-in"], "formulas"),
-                          (["--seeds", "0,1", "--views", "2"], "views 1 -> 2")]:
+                          (["--seeds", "0,1", "--split", "test-in"], "formulas")]:
         r = CliRunner().invoke(main, ["eval", str(run), str(symbol_corpus), *args])
         _assert_clean_error(r, message)
         assert "--json-out" in r.output and target.read_bytes() == full
+    # (this run trained without renaming: a view ensemble of it is refused for that first)
+    settings = {"corpus": "symbol.parquet", "seeds": [0, 1], "views": 2, "maps": "novel",
+                "formulas": {"test-in": 10, "test-1-10": 2}}
+    with pytest.raises(LtlAgentError, match="views 1 -> 2"):
+        check_default_results(target, settings)
+    with pytest.raises(LtlAgentError, match="maps novel -> training"):
+        check_default_results(target, {**settings, "views": 1, "maps": "training"})
+    check_default_results(target, {**settings, "views": 1})  # what it holds: allowed
     r = CliRunner().invoke(main, ["eval", str(run), str(other), "--seeds", "0,1"])
     _assert_clean_error(r, "corpus symbol.parquet -> other.parquet")
     side = tmp_path / "one-seed.json"
@@ -165,6 +176,16 @@ def test_eval_never_silently_replaces_another_evaluation(symbol_run, symbol_corp
     assert {x["seed"] for x in json.loads(side.read_text())["results"]} == {0}
     r = CliRunner().invoke(main, ["eval", str(run), str(symbol_corpus), "--seeds", "1,0"])
     assert r.exit_code == 0, r.output  # the same evaluation (seed order aside) may replace it
+    # a fuller one may replace a diagnostic: one seed on one split, then both seeds everywhere
+    fresh = tmp_path / "fresh"
+    shutil.copytree(symbol_run, fresh)
+    for args in (["--seeds", "0", "--split", "test-in", "--max-formulas", "1"], ["--seeds", "0,1"]):
+        r = CliRunner().invoke(main, ["eval", str(fresh), str(symbol_corpus), *args])
+        assert r.exit_code == 0, r.output
+    assert len(json.loads((fresh / "eval.json").read_text())["results"]) == 4
+    # a command that cannot run says why, not where its results may go
+    r = CliRunner().invoke(main, ["eval", str(run), str(symbol_corpus), "--training-maps"])
+    _assert_clean_error(r, "training maps are a Craft evaluation")
     target.write_text("{not json")
     r = CliRunner().invoke(main, ["eval", str(run), str(symbol_corpus)])
     _assert_clean_error(r, "not an evaluation this command can read")

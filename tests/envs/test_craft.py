@@ -671,8 +671,8 @@ def test_plan_bias_shifts_draws_to_long_plans_and_zero_changes_nothing(craft_cor
 
 
 def test_plan_bias_keeps_a_draw_next_to_one_in_its_own_pool(craft_corpus, monkeypatch):
-    """ordinal + (1 - 2**-53) rounds to ordinal + 1 in float64: the draw must still give the
-    formula's last pool map, not the next pool's first."""
+    """The largest draw, 1 - 2**-53, gives the formula's last pool map, never a map past its
+    pool (the next formula's)."""
     from ltl_envs import rng
 
     env = CraftVectorEnv(craft_corpus, "train", 32, plan_bias=1.0)

@@ -184,7 +184,9 @@ def _interruptible(fn, *args, **kwargs) -> None:
 @click.option("--max-formulas", type=click.IntRange(min=0), default=0,
               help="Per split; 0 = every formula.")
 @click.option("--json-out", type=click.Path(dir_okay=False),
-              help="Where to write the results (default: eval.json next to the checkpoint).")
+              help="Where to write the results, replacing what is there (default: eval.json "
+                   "next to the checkpoint, which is not replaced by an evaluation that covers "
+                   "less of the same protocol or another one).")
 @click.option("--per-formula", type=click.Path(dir_okay=False), default=None,
               help="Also write one CSV row per episode: split, seed, formula_id, success, steps "
                    "(to the first accepting state, -1 if never), shortest (Craft's plan), "
@@ -204,7 +206,7 @@ def eval_cmd(run, corpus, seeds, splits, num_envs, max_formulas, json_out, per_f
     from ltl_datagen.files import atomic_write_text
 
     from .checkpoint import checkpoint_path, load_checkpoint
-    from .evaluate import evaluate
+    from .evaluate import check_evaluation, evaluate
     from .files import check_default_results, check_writable
 
     path = Path(json_out) if json_out else checkpoint_path(run).parent / "eval.json"
@@ -231,6 +233,7 @@ def eval_cmd(run, corpus, seeds, splits, num_envs, max_formulas, json_out, per_f
     for s in split_list:
         n = _run(data.split_indices, s).size
         counts[s] = min(n, max_formulas) if max_formulas else n
+    _run(check_evaluation, agent, data, seed_list, num_envs, max_formulas, views, training_maps)
     if not json_out:
         _run(check_default_results, path, {
             "corpus": Path(corpus).name, "seeds": sorted(set(seed_list)), "formulas": counts,

@@ -150,8 +150,9 @@ class A2CConfig:
     """Craft, not in the paper: training episodes draw their formula's pool maps with probability
     proportional to the planner's shortest plan on each map to this power (the env's
     ``plan_bias``; 0: uniformly, as evaluation's novel maps are drawn). Why: the agent fails long
-    errands (test-16-20 needs 7+ steps on 39% of its episodes, uniform training draws on 20%);
-    2 makes them 36% of training draws. Symbol has no maps: another value there is an error."""
+    errands (test-16-20 needs 7+ steps on 39% of its episodes, uniform training draws on the
+    default corpus with ``map_bank=4096`` on 20%); 2 makes them 36% of training draws. Symbol
+    has no maps: another value there is an error."""
     map_bank: int = 256
     """Craft: candidate maps shared by all training formulas (the env's ``map_bank``); each
     formula trains on a pool of 16 solvable maps among them, so the agent meets at most this many
@@ -196,8 +197,7 @@ class A2CConfig:
             raise ConfigError(f"tree_batching must be one of {', '.join(TREE_BATCHINGS)}, got "
                               f"{self.tree_batching!r}")
         if self.plan_bias > 16:
-            raise ConfigError(f"plan_bias must be at most 16 (a pool's longest plan alone), got "
-                              f"{self.plan_bias}")
+            raise ConfigError(f"plan_bias must be at most 16, got {self.plan_bias}")
         if self.violation_aux and not self.lookahead_head:
             raise ConfigError("violation_aux scores the lookahead head's valuation embedding: "
                               "it needs lookahead_head=true")

@@ -87,7 +87,8 @@ def evaluate_split(
     ``training_maps`` (Craft, a diagnostic, not the protocol): draw each formula's map from the
     pool training drew from (the run's ``map_bank``, every other map setting the env's default,
     as in training) instead of a novel map, to measure how much of the agent's success is
-    memorised maps.
+    memorised maps. It draws from each pool uniformly, also for a run trained with
+    ``plan_bias``.
 
     ``envs``: a dict kept by the caller across evaluations (training's periodic ones) in which
     the environments are kept and reused. A seeded reset replays them exactly, and what they
@@ -196,6 +197,30 @@ def optimality_gap(success: np.ndarray, steps: np.ndarray, shortest: np.ndarray)
     return float((steps[ok] - shortest[ok]).mean()) if ok.any() else None
 
 
+def check_evaluation(
+    agent: Agent, corpus: Corpus, seeds: tuple[int, ...], num_envs: int, max_formulas: int,
+    views: int, training_maps: bool,
+) -> None:
+    """:class:`LtlAgentError` (or the corpus's domain error) for an evaluation that cannot run,
+    before any episode does; :func:`evaluate` calls it, and ``ltl-agent eval`` before it decides
+    where the results may go."""
+    if num_envs < 1 or max_formulas < 0 or any(s < 0 for s in seeds) or not seeds:
+        raise LtlAgentError(
+            f"evaluation needs num_envs >= 1, max_formulas >= 0 and at least one seed, all seeds "
+            f">= 0 (got num_envs={num_envs}, max_formulas={max_formulas}, seeds={list(seeds)})"
+        )
+    check_corpus(corpus, agent.spec.domain)
+    if training_maps and agent.spec.domain != "craft":
+        raise LtlAgentError("training maps are a Craft evaluation (Symbol has no maps)")
+    if views != 1:
+        from .views import check_views
+
+        if training_maps:
+            raise LtlAgentError("training maps are a diagnostic of the single-view policy; "
+                                "give views = 1 with them")
+        check_views(agent, views)
+
+
 def evaluate(
     agent: Agent,
     corpus: Corpus,
@@ -210,21 +235,11 @@ def evaluate(
     """:func:`evaluate_split` for each split (default: every test split) and seed (``envs``:
     see there); ``views > 1``: :func:`ltl_agent.views.evaluate_views` instead (a run trained with
     renaming or commuted operands); ``training_maps``: see :func:`evaluate_split`."""
-    if num_envs < 1 or max_formulas < 0 or any(s < 0 for s in seeds) or not seeds:
-        raise LtlAgentError(
-            f"evaluation needs num_envs >= 1, max_formulas >= 0 and at least one seed, all seeds "
-            f">= 0 (got num_envs={num_envs}, max_formulas={max_formulas}, seeds={list(seeds)})"
-        )
+    check_evaluation(agent, corpus, seeds, num_envs, max_formulas, views, training_maps)
     splits = splits or [s for s in corpus.splits if s != "train"] or ["train"]
-    check_corpus(corpus, agent.spec.domain)
     if views != 1:
-        from .views import check_views, evaluate_views
+        from .views import evaluate_views
 
-        if training_maps:
-            raise LtlAgentError("training maps are a diagnostic of the single-view policy; "
-                                "give views = 1 with them")
-
-        check_views(agent, views)
         return [evaluate_views(agent, corpus, s, views, seed, num_envs, max_formulas)
                 for seed in seeds for s in splits]
     return [

@@ -36,23 +36,29 @@ def _settings(payload: dict[str, Any]) -> dict[str, Any]:
 
 def check_default_results(path: Path, settings: dict[str, Any]) -> None:
     """:class:`LtlAgentError` if ``path`` (a run's own ``eval.json``, written when no
-    ``--json-out`` is given) holds an evaluation with other ``settings`` than the one about to
-    replace it.
+    ``--json-out`` is given) holds an evaluation that the one about to replace it does not cover:
+    another corpus file, view count or kind of maps, or a seed, split or formula it leaves out.
 
     Why: the run's ``eval.json`` is what results tables read; a quick diagnostic (one seed, 8
     views, training maps, another corpus) must not silently replace the full evaluation. The
-    same evaluation again (after more training, say) may replace it.
+    same evaluation again (after more training, say), or a fuller one, may replace it.
     """
     path = Path(path)
     if not path.exists():
         return
     try:
         old = _settings(json.loads(path.read_text()))
-    except (OSError, ValueError, KeyError, TypeError) as exc:
+    except (OSError, ValueError, KeyError, TypeError, AttributeError) as exc:
         raise LtlAgentError(f"{path} exists but is not an evaluation this command can read "
                             f"({exc}); give --json-out, or move it away") from None
-    differ = [f"{k} {old[k]} -> {settings[k]}" for k in settings if old.get(k) != settings[k]]
+    differ = [f"{k} {old[k]} -> {settings[k]}" for k in ("corpus", "views", "maps")
+              if old[k] != settings[k]]
+    if set(old["seeds"]) - set(settings["seeds"]):
+        differ.append(f"seeds {old['seeds']} -> {settings['seeds']}")
+    new = settings["formulas"]
+    if any(new.get(split, 0) < n for split, n in old["formulas"].items()):
+        differ.append(f"formulas {old['formulas']} -> {new}")
     if differ:
-        raise LtlAgentError(f"{path} holds an evaluation with other settings ("
+        raise LtlAgentError(f"{path} holds an evaluation this one does not cover ("
                             + "; ".join(differ) + "); give --json-out to write this one "
                             "elsewhere, or move that file away")

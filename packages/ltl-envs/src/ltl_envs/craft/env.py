@@ -107,9 +107,9 @@ class CraftVectorEnv(FormulaVectorEnv):
     ``revisits`` (False; True: the ``revisits`` observation), ``plan_bias`` (0: each episode
     draws its formula's pool maps uniformly; ``b > 0`` draws map ``k`` with probability
     proportional to ``shortest_k ** b``, the planner's shortest plan on it, so long errands are
-    met more often: on the default corpus's training pools, 7+ step plans are 20% of uniform
-    draws, 28% with ``b = 1`` and 36% with ``b = 2``). The first three must be >= 1; pool and
-    tries are capped at ``map_bank``.
+    met more often: on the default corpus's training pools with ``map_bank=4096``, 7+ step
+    plans are 20% of uniform draws, 28% with ``b = 1`` and 36% with ``b = 2``). The first three
+    must be >= 1; pool and tries are capped at ``map_bank``.
     """
 
     domain = CRAFT
@@ -161,11 +161,10 @@ class CraftVectorEnv(FormulaVectorEnv):
         self._pool_map = np.zeros(0, dtype=np.int64)
         self._pool_shortest = np.zeros(0, dtype=np.int64)
         self._pool_plans = np.zeros((0, self.horizon), dtype=np.int8)
-        # with plan_bias: pool p's ordinal in the concatenation plus each map's cumulative share
-        # of the pool's weight (the last map's reaches ordinal + 1), so one searchsorted draws
-        # every reset's map from its own pool
-        self._pool_ordinal = np.full(f, -1, dtype=np.int64)
-        self._pool_key = np.zeros(0, dtype=np.float64)
+        # with plan_bias: row p holds formula p's pool maps' cumulative shares of the pool's
+        # weight (the last exactly 1; 2 past the pool's end), so a draw u in [0, 1) picks the
+        # map whose number is the count of shares <= u, exactly, in one comparison per reset
+        self._pool_share = np.zeros((f if self.plan_bias else 0, self.maps.pool_size))
         self._arange = np.arange(n)
 
     @property
@@ -222,14 +221,11 @@ class CraftVectorEnv(FormulaVectorEnv):
         if not todo:
             return
         maps, shortest, plans = [self._pool_map], [self._pool_shortest], [self._pool_plans]
-        keys = [self._pool_key]
         start = self._pool_map.size
-        ordinal = int(self._pool_ordinal.max()) + 1
         for p in todo:
             pool = self.maps.pool(int(self.bank.ids[p]), self.bank.dfa(p))
             self._pool_start[p] = start
             self._pool_len[p] = pool.maps.size
-            self._pool_ordinal[p] = ordinal
             start += pool.maps.size
             maps.append(pool.maps)
             shortest.append(pool.shortest)
@@ -237,26 +233,20 @@ class CraftVectorEnv(FormulaVectorEnv):
             if self.plan_bias:
                 # an unsolvable pool (shortest -1) weighs as plans of one step
                 w = np.cumsum(np.maximum(pool.shortest, 1).astype(np.float64) ** self.plan_bias)
-                share = w / w[-1]
-                share[-1] = 1.0
-                keys.append(ordinal + share)
-            ordinal += 1
+                self._pool_share[p] = 2.0
+                self._pool_share[p, : w.size] = w / w[-1]
+                self._pool_share[p, w.size - 1] = 1.0
         self._pool_map = np.concatenate(maps)
         self._pool_shortest = np.concatenate(shortest)
         self._pool_plans = np.concatenate(plans)
-        if self.plan_bias:
-            self._pool_key = np.concatenate(keys)
 
     def _reset_world(self, idx: np.ndarray) -> None:
         f = self.f[idx]
         self._ensure_pools(f)
         u = rng.draws(self._seeds[idx], self._episode[idx], rng.STREAM_MAP, 1)[:, 0]
         if self.plan_bias:
-            # the first map whose cumulative share exceeds the draw, within f's own pool
-            q = self._pool_ordinal[f] + rng.to_unit(u)
-            k = np.searchsorted(self._pool_key, q, side="right")
-            # ordinal + a draw near 1 can round up to ordinal + 1, past the pool's last key
-            k = np.minimum(k, self._pool_start[f] + self._pool_len[f] - 1)
+            below = self._pool_share[f] <= rng.to_unit(u)[:, None]
+            k = self._pool_start[f] + below.sum(1)
         else:
             k = self._pool_start[f] + rng.below(u, self._pool_len[f])
         j = self._pool_map[k]
