@@ -238,11 +238,19 @@ CRAFT_RUNS = [
     Run("ours-rename-commute-clock-bank4096-val-vaux-pb2-s1", "craft", "ours", 1, CRAFT_STEPS,
         rename=True, commute=True, clock=True,
         settings=(*CRAFT_RECIPE["settings"], "violation_aux=1.0", "plan_bias=2.0")),
+    # (pb2 seed 1 stopped at 8.2M: at its 10 periodic evaluations below all three vaux seeds
+    # at 9 / 5 / 8 / 2 and above all three at 0 / 0 / 0 / 3; not kept)
     # its first 6 periodic evaluations: test-16-20 above all three vaux seeds at the last 3,
-    # test-in below all three at 5: a second seed, to tell that from seed 1's luck
+    # test-in below all three at 5: a second seed, to tell that from seed 1's luck (paused at
+    # 1.9M when seed 1 fell behind; not kept)
     Run("ours-rename-commute-clock-bank4096-val-vaux-pb2-s2", "craft", "ours", 2, CRAFT_STEPS,
         rename=True, commute=True, clock=True,
         settings=(*CRAFT_RECIPE["settings"], "violation_aux=1.0", "plan_bias=2.0")),
+    # sub-networks of 128 units on the vaux recipe: the tree's state must keep track of a
+    # 16-20 element formula's progress through long errands, in 64 units per node until now
+    Run("ours-rename-commute-clock-bank4096-val-vaux-h128-s1", "craft", "ours", 1, CRAFT_STEPS,
+        rename=True, commute=True, clock=True,
+        settings=(*CRAFT_RECIPE["settings"], "violation_aux=1.0", "hidden=128")),
     # LTL2Action's progression agent on the recipe: feed-forward like no-time (which scored above
     # ours at 20M and 40M), the progressed formula carrying the memory no-time lacks (back on the
     # queue since its progressed view of Craft widens to the split's largest tree, 423 nodes in
