@@ -145,6 +145,12 @@ CRAFT_STEPS = 20_000_000
 #: Craft's recipe: Symbol's augmentations, 4,096 candidate training maps, the valuation observed.
 CRAFT_RECIPE = {"rename": True, "commute": True, "clock": True,
                 "settings": ("map_bank=4096", "valuation=true")}
+
+
+def craft_recipe(*settings: str) -> dict:
+    """CRAFT_RECIPE with ``settings`` (``--set`` items) added to its own."""
+    return {**CRAFT_RECIPE, "settings": (*CRAFT_RECIPE["settings"], *settings)}
+
 CRAFT_RUNS = [
     Run("ours-s1", "craft", "ours", 1, CRAFT_STEPS),
     # Symbol's whole recipe on Craft (renamed propositions within Craft's groups, commuted
@@ -194,31 +200,26 @@ CRAFT_RUNS = [
     # on `sequence` at 20M (families.json), formulas a constant sequence satisfies, which the
     # corpus's filter keeps out of training
     Run("ours-rename-commute-clock-bank4096-val-mix7-s1", "craft", "ours", 1, CRAFT_STEPS,
-        mix="craft-easy", rename=True, commute=True, clock=True,
-        settings=(*CRAFT_RECIPE["settings"], "curriculum_start=7")),
+        mix="craft-easy", **craft_recipe("curriculum_start=7")),
     # ours-...-val-s1-40m's failed test-1-10 episodes (1,000 formulas, evaluation seed 0): 415 of
     # 487 end in a violation, 301 of them within 3 steps, although the lookahead shows what each
     # move would make true: the recipe with an auxiliary loss on which moves are fatal
     # (violation_aux, the env's automaton labelling every action at every training step) and
     # the head's prediction in the policy, against the recipe's seeds at equal env steps
     Run("ours-rename-commute-clock-bank4096-val-vaux-s1", "craft", "ours", 1, CRAFT_STEPS,
-        rename=True, commute=True, clock=True,
-        settings=(*CRAFT_RECIPE["settings"], "violation_aux=1.0")),
+        **craft_recipe("violation_aux=1.0")),
     # the two screens answer different failures: mix7 the families a constant sequence satisfies
     # (`sequence` 0.14 at 6.1M against the recipe's 0.01 at 20M and 40M; evaluation seed 0),
     # vaux the early violations (periodic test-1-10 above all three recipe seeds at 5 of its
     # first 8 evaluations; its `sequence` 0.01 at 6.5M): both at once
     Run("ours-rename-commute-clock-bank4096-val-mix7-vaux-s1", "craft", "ours", 1, CRAFT_STEPS,
-        mix="craft-easy", rename=True, commute=True, clock=True,
-        settings=(*CRAFT_RECIPE["settings"], "curriculum_start=7", "violation_aux=1.0")),
+        mix="craft-easy", **craft_recipe("curriculum_start=7", "violation_aux=1.0")),
     # vaux seed 1 was above all three recipe seeds on the periodic test-1-10 at 16 of its first
     # 22 evaluations (to 16.9M): its second and third seeds, to tell that from the seeds' spread
     Run("ours-rename-commute-clock-bank4096-val-vaux-s2", "craft", "ours", 2, CRAFT_STEPS,
-        rename=True, commute=True, clock=True,
-        settings=(*CRAFT_RECIPE["settings"], "violation_aux=1.0")),
+        **craft_recipe("violation_aux=1.0")),
     Run("ours-rename-commute-clock-bank4096-val-vaux-s3", "craft", "ours", 3, CRAFT_STEPS,
-        rename=True, commute=True, clock=True,
-        settings=(*CRAFT_RECIPE["settings"], "violation_aux=1.0")),
+        **craft_recipe("violation_aux=1.0")),
     # vaux with gamma 0.97 (long errands fail; at gamma 0.9 an accepting step 7 moves ahead is
     # worth 0.48 of its reward) is not queued: `...-val-vaux-g097-s1` was stopped at 14.3M, below
     # all three vaux seeds at every one of its 18 periodic test-in evaluations and at 13-15 of 18
@@ -229,28 +230,24 @@ CRAFT_RUNS = [
     # fewer cycles, 91 against vaux seed 1's 152, but more violations and no more successes;
     # not kept)
     Run("ours-rename-commute-clock-bank4096-val-vaux-rev-s1", "craft", "ours", 1, CRAFT_STEPS,
-        rename=True, commute=True, clock=True,
-        settings=(*CRAFT_RECIPE["settings"], "violation_aux=1.0", "revisits=true")),
+        **craft_recipe("violation_aux=1.0", "revisits=true")),
     # vaux-s1-80m fails long errands: on test-16-20, evaluation seed 0, 0.24 success on plans of
     # 7+ steps (39% of its episodes) against 0.70 on 1-2 (test-in's 7+: 0.47, 20% of its
     # episodes), and 163 of its 226 time-outs are on such plans: the vaux recipe with training
     # maps drawn in proportion to shortest plan ** 2 (7+ step plans 36% of training draws)
     Run("ours-rename-commute-clock-bank4096-val-vaux-pb2-s1", "craft", "ours", 1, CRAFT_STEPS,
-        rename=True, commute=True, clock=True,
-        settings=(*CRAFT_RECIPE["settings"], "violation_aux=1.0", "plan_bias=2.0")),
+        **craft_recipe("violation_aux=1.0", "plan_bias=2.0")),
     # (pb2 seed 1 stopped at 8.2M: at its 10 periodic evaluations below all three vaux seeds
     # at 9 / 5 / 8 / 2 and above all three at 0 / 0 / 0 / 3; not kept)
     # its first 6 periodic evaluations: test-16-20 above all three vaux seeds at the last 3,
     # test-in below all three at 5: a second seed, to tell that from seed 1's luck (paused at
     # 1.9M when seed 1 fell behind; not kept)
     Run("ours-rename-commute-clock-bank4096-val-vaux-pb2-s2", "craft", "ours", 2, CRAFT_STEPS,
-        rename=True, commute=True, clock=True,
-        settings=(*CRAFT_RECIPE["settings"], "violation_aux=1.0", "plan_bias=2.0")),
+        **craft_recipe("violation_aux=1.0", "plan_bias=2.0")),
     # sub-networks of 128 units on the vaux recipe: the tree's state must keep track of a
     # 16-20 element formula's progress through long errands, in 64 units per node until now
     Run("ours-rename-commute-clock-bank4096-val-vaux-h128-s1", "craft", "ours", 1, CRAFT_STEPS,
-        rename=True, commute=True, clock=True,
-        settings=(*CRAFT_RECIPE["settings"], "violation_aux=1.0", "hidden=128")),
+        **craft_recipe("violation_aux=1.0", "hidden=128")),
     # LTL2Action's progression agent on the recipe: feed-forward like no-time (which scored above
     # ours at 20M and 40M), the progressed formula carrying the memory no-time lacks (back on the
     # queue since its progressed view of Craft widens to the split's largest tree, 423 nodes in
@@ -263,8 +260,7 @@ CRAFT_RUNS = [
     # (stopped at 7.9M: at its 10 periodic evaluations below progression seed 1 at 5 / 5 / 7 / 8
     # and above it at 4 / 5 / 3 / 2 per split; not kept)
     Run("progression-rename-commute-clock-bank4096-val-vaux-s1", "craft", "progression", 1,
-        CRAFT_STEPS, rename=True, commute=True, clock=True,
-        settings=(*CRAFT_RECIPE["settings"], "violation_aux=1.0")),
+        CRAFT_STEPS, **craft_recipe("violation_aux=1.0")),
     Run("ours-rename-commute-clock-s2", "craft", "ours", 2, CRAFT_STEPS, rename=True,
         commute=True, clock=True),
     Run("no-structure-s1", "craft", "no-structure", 1, CRAFT_STEPS),
