@@ -46,7 +46,7 @@ from stable_baselines3.common.vec_env import VecEnv, VecMonitor
 
 from ltl_agent.config import A2CConfig
 from ltl_agent.envs import make_env
-from ltl_agent.evaluate import SplitResult, evaluate_split
+from ltl_agent.evaluate import SplitResult, default_splits, evaluate_split
 from ltl_agent.models import EnvSpec
 from ltl_datagen.corpus import Corpus, read_corpus
 from ltl_datagen.files import atomic_write_text
@@ -189,10 +189,9 @@ def evaluate_model(model: PPO, corpus: Corpus, config: BaselineConfig) -> list[S
     """
     spec = EnvSpec.from_env(make_env(corpus, "train", 1))
     agent = DeterministicSB3(model, spec)
-    splits = [s for s in corpus.splits if s != "train"] or ["train"]
     return [
         evaluate_split(agent, corpus, s, config.eval_seed, config.eval_num_envs)  # type: ignore[arg-type]
-        for s in splits
+        for s in default_splits(corpus)
     ]
 
 

@@ -206,7 +206,7 @@ def eval_cmd(run, corpus, seeds, splits, num_envs, max_formulas, json_out, per_f
     from ltl_datagen.files import atomic_write_text
 
     from .checkpoint import checkpoint_path, load_checkpoint
-    from .evaluate import check_evaluation, evaluate
+    from .evaluate import check_evaluation, default_splits, evaluate
     from .files import check_default_results, check_writable
 
     path = Path(json_out) if json_out else checkpoint_path(run).parent / "eval.json"
@@ -228,7 +228,7 @@ def eval_cmd(run, corpus, seeds, splits, num_envs, max_formulas, json_out, per_f
                                  param_hint="--seeds") from None
     if not seed_list:
         raise click.BadParameter("give at least one seed", param_hint="--seeds")
-    split_list = list(splits) or [s for s in data.splits if s != "train"] or ["train"]
+    split_list = list(splits) or default_splits(data)
     counts = {}
     for s in split_list:
         n = _run(data.split_indices, s).size

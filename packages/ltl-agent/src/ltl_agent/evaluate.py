@@ -197,6 +197,12 @@ def optimality_gap(success: np.ndarray, steps: np.ndarray, shortest: np.ndarray)
     return float((steps[ok] - shortest[ok]).mean()) if ok.any() else None
 
 
+def default_splits(corpus: Corpus) -> list[str]:
+    """The splits an evaluation covers when none is named: every test split, or train if the
+    corpus has none."""
+    return [s for s in corpus.splits if s != "train"] or ["train"]
+
+
 def check_evaluation(
     agent: Agent, corpus: Corpus, seeds: tuple[int, ...], num_envs: int, max_formulas: int,
     views: int, training_maps: bool,
@@ -236,7 +242,7 @@ def evaluate(
     see there); ``views > 1``: :func:`ltl_agent.views.evaluate_views` instead (a run trained with
     renaming or commuted operands); ``training_maps``: see :func:`evaluate_split`."""
     check_evaluation(agent, corpus, seeds, num_envs, max_formulas, views, training_maps)
-    splits = splits or [s for s in corpus.splits if s != "train"] or ["train"]
+    splits = splits or default_splits(corpus)
     if views != 1:
         from .views import evaluate_views
 
