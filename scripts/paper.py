@@ -246,13 +246,11 @@ CRAFT_RUNS = [
         **craft_recipe("violation_aux=1.0", "plan_bias=2.0")),
     # sub-networks of 128 units on the vaux recipe: the tree's state must keep track of a
     # 16-20 element formula's progress through long errands, in 64 units per node until now
-    Run("ours-rename-commute-clock-bank4096-val-vaux-h128-s1", "craft", "ours", 1, CRAFT_STEPS,
-        **craft_recipe("violation_aux=1.0", "hidden=128")),
-    # h128 seed 1 at 8.4M: above all three vaux seeds at 6 / 8 / 8 / 10 of its 11 periodic
-    # evaluations, below them at 0 / 0 / 1 / 0 (test-16-20 0.334 against 0.262-0.277): its
-    # seeds 2 and 3, to judge it on three seeds as the target is
+    # (seed 1 at 8.4M: above all three vaux seeds at 6 / 8 / 8 / 10 of its 11 periodic
+    # evaluations, below them at 0 / 0 / 1 / 0, test-16-20 0.334 against 0.262-0.277; seeds 2
+    # and 3 to judge it on three seeds, as the target is)
     *[Run(f"ours-rename-commute-clock-bank4096-val-vaux-h128-s{seed}", "craft", "ours", seed,
-          CRAFT_STEPS, **craft_recipe("violation_aux=1.0", "hidden=128")) for seed in (2, 3)],
+          CRAFT_STEPS, **craft_recipe("violation_aux=1.0", "hidden=128")) for seed in (1, 2, 3)],
     # LTL2Action's progression agent on the recipe: feed-forward like no-time (which scored above
     # ours at 20M and 40M), the progressed formula carrying the memory no-time lacks (back on the
     # queue since its progressed view of Craft widens to the split's largest tree, 423 nodes in
